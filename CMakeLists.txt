@@ -1,0 +1,57 @@
+cmake_minimum_required(VERSION 3.16)
+project(isect VERSION 0.1.0 LANGUAGES C)
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+set(ISECT_SANITIZE "" CACHE STRING "Build with -fsanitize=<list> (e.g. address,undefined)")
+option(ISECT_BUILD_TOOLS "Build the isect command-line tool" ON)
+option(ISECT_BUILD_TESTS "Build the tests" ON)
+
+# Every kernel must compute the same bits: no FMA contraction behind our back.
+add_compile_options(-Wall -Wextra -ffp-contract=off)
+if(ISECT_SANITIZE)
+  add_compile_options(-fsanitize=${ISECT_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${ISECT_SANITIZE})
+endif()
+
+find_package(Threads REQUIRED)
+
+# ---- the library: every file in src/ -----------------------------------
+file(GLOB ISECT_LIB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.c)
+add_library(isect_objects OBJECT ${ISECT_LIB_SOURCES})
+target_include_directories(isect_objects PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_options(isect_objects PRIVATE -fvisibility=hidden)
+target_compile_definitions(isect_objects PRIVATE _GNU_SOURCE)
+
+add_library(isect_static STATIC $<TARGET_OBJECTS:isect_objects>)
+set_target_properties(isect_static PROPERTIES OUTPUT_NAME isect)
+target_include_directories(isect_static PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(isect_static PUBLIC Threads::Threads m)
+
+add_library(isect_shared SHARED $<TARGET_OBJECTS:isect_objects>)
+set_target_properties(isect_shared PROPERTIES OUTPUT_NAME isect VERSION ${PROJECT_VERSION} SOVERSION 0)
+target_include_directories(isect_shared PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(isect_shared PRIVATE Threads::Threads m)
+
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set_target_properties(isect_static isect_shared PROPERTIES
+  ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+if(ISECT_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
+if(ISECT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+install(TARGETS isect_static isect_shared ARCHIVE DESTINATION lib LIBRARY DESTINATION lib)
+install(FILES include/isect.h DESTINATION include)

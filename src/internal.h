@@ -1,0 +1,216 @@
+/*
+ * internal.h — the library's private data structures and the interfaces
+ * between its layers (geometry, acceleration, scene, queries).  Nothing here
+ * is installed; the tests include it to reach the oracles and validators.
+ */
+#ifndef ISECT_INTERNAL_H
+#define ISECT_INTERNAL_H
+
+#include "isect.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <string.h>
+
+/* ------------------------------------------------------------ errors */
+
+/* Record a message for isect_last_error() and return `status`. */
+isect_status isect__fail(isect_status status, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
+
+/* ------------------------------------------------------------ memory */
+
+/* a*b into *out; false if it does not fit in size_t. */
+static inline bool isect__mul_size(size_t a, size_t b, size_t *out)
+{
+    return !__builtin_mul_overflow(a, b, out);
+}
+
+/* 64-byte aligned allocation through the scene's allocator; NULL on
+ * failure (size 0 is treated as 1). */
+void *isect__alloc(const isect_allocator *alloc, size_t size);
+/* Same, for count elements of elem bytes; NULL on overflow too. */
+void *isect__alloc_array(const isect_allocator *alloc, size_t count, size_t elem);
+void isect__free(const isect_allocator *alloc, void *ptr);
+/* The default allocator (posix_memalign / free). */
+extern const isect_allocator isect__default_allocator;
+
+/* ----------------------------------------------------------- threads */
+
+/* Number of online cores (at least 1). */
+unsigned isect__core_count(void);
+/* 0 -> every core; otherwise min(requested, a sane cap). */
+unsigned isect__resolve_threads(unsigned requested);
+
+/* fn(ctx, begin, end) over [0, count) in chunks of `chunk`, on up to
+ * `threads` threads (the caller is one of them).  Chunks are handed out
+ * dynamically.  If threads cannot be started the caller does all the work,
+ * so this always completes. */
+typedef void (*isect_range_fn)(void *ctx, size_t begin, size_t end);
+void isect__parallel_for(size_t count, size_t chunk, unsigned threads, isect_range_fn fn, void *ctx);
+
+/* -------------------------------------------------------- geometries */
+
+typedef enum isect_geom_kind {
+    ISECT_GEOM_TRIANGLES = 0,
+    ISECT_GEOM_SPHERES = 1,
+    ISECT_GEOM_USER = 2
+} isect_geom_kind;
+
+typedef struct isect_geometry {
+    isect_geom_kind kind;
+    uint32_t id;
+    uint32_t prim_count;
+    uint32_t prim_offset;  /* index of prim 0 among the scene's primitives */
+    uint8_t *valid;        /* per primitive: 1 if it can hit (set at commit) */
+
+    /* triangles */
+    const float *vertices;
+    size_t vertex_count;
+    size_t vertex_stride;  /* bytes */
+    const uint32_t *indices;
+
+    /* spheres: x, y, z, r records */
+    const float *spheres;
+    size_t sphere_stride;  /* bytes */
+
+    /* user */
+    isect_user_geometry user;
+
+    /* buffers copied at the add call (NULL for shared buffers) */
+    void *owned_a;
+    void *owned_b;
+} isect_geometry;
+
+static inline const float *isect__vertex(const isect_geometry *g, uint32_t i)
+{
+    return (const float *)((const char *)g->vertices + (size_t)i * g->vertex_stride);
+}
+
+static inline const float *isect__sphere(const isect_geometry *g, uint32_t i)
+{
+    return (const float *)((const char *)g->spheres + (size_t)i * g->sphere_stride);
+}
+
+static inline const uint32_t *isect__triangle(const isect_geometry *g, uint32_t i)
+{
+    return g->indices + 3 * (size_t)i;
+}
+
+/* Bounds of one primitive; false (and the primitive is invalid, never hit)
+ * when its data are not finite or it is degenerate in a way that can never
+ * be hit (two equal triangle corners, sphere radius <= 0, user box with NaN
+ * or lower > upper). */
+bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
+bool isect__sphere_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
+bool isect__user_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
+bool isect__prim_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
+
+/* ------------------------------------------------------- prepared rays */
+
+/*
+ * Per-ray constants shared by every primitive and box test: the ray itself,
+ * the shear constants of the watertight triangle test (Woop, Benthin, Wald,
+ * "Watertight Ray/Triangle Intersection", JCGT 2013): kz is the axis of the
+ * largest |dir| component, kx, ky the other two, and Sx = dir[kx]/dir[kz],
+ * Sy = dir[ky]/dir[kz], Sz = 1/dir[kz].
+ */
+typedef struct isect_ray_prep {
+    isect_ray ray;
+    int kx, ky, kz;
+    float Sx, Sy, Sz;
+} isect_ray_prep;
+
+/* False if the ray can never hit (NaN, infinite org/dir, zero dir,
+ * tmin > tmax); then *prep is unusable. */
+bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *prep);
+
+/* ---------------------------------------------------- primitive tests */
+
+/*
+ * The production ray/triangle test (Woop et al. 2013).  Returns true when the
+ * ray hits the triangle (a, b, c) at t with tmin <= t <= tmax; u, v are the
+ * barycentrics of b and c.  Exactly the same float operations in the same
+ * order are used by every traversal kernel, so each gets the same bits.
+ */
+bool isect__triangle_watertight(const isect_ray_prep *r, const float a[3], const float b[3],
+                                const float c[3], float tmin, float tmax, float *t, float *u,
+                                float *v);
+
+/* The textbook test: solve o + t*d = a + beta*(b-a) + gamma*(c-a) by Cramer's
+ * rule, in double precision.  Not watertight; used by the tests to
+ * cross-check the production test. */
+bool isect__triangle_cramer(const isect_ray *ray, const float a[3], const float b[3],
+                            const float c[3], float tmin, float tmax, float *t, float *u,
+                            float *v);
+
+/* Ray/sphere by the numerically stable quadratic (Haines et al.,
+ * "Precision Improvements for Ray/Sphere Intersection", Ray Tracing Gems
+ * 2019, ch. 7), in double.  The smallest root in [tmin, tmax]. */
+bool isect__sphere_intersect(const isect_ray *ray, const float sphere[4], float tmin, float tmax,
+                             float *t);
+
+/* Is (t, geom, prim) a better closest-hit candidate than *best?  Smaller t
+ * wins; equal t falls back to the smaller (geom_id, prim_id), so the answer
+ * does not depend on the order in which primitives are visited. */
+static inline bool isect__closer(float t, uint32_t geom, uint32_t prim, const isect_hit *best)
+{
+    if (t != best->t)
+        return t < best->t;
+    return geom < best->geom_id || (geom == best->geom_id && prim < best->prim_id);
+}
+
+/* Test primitive `prim` of g and, when it is closer than *best (per
+ * isect__closer, with best->t as the current tmax), store t, u, v, ids in
+ * *best (and ng for user geometry).  Returns whether *best changed. */
+bool isect__prim_intersect(const isect_geometry *g, uint32_t prim, const isect_ray_prep *r,
+                           isect_hit *best);
+/* Any hit of primitive `prim` with t in [tmin, tmax]. */
+bool isect__prim_occluded(const isect_geometry *g, uint32_t prim, const isect_ray_prep *r);
+
+/* After the search: compute ng (and a sphere's u, v) of the hit in *hit.
+ * Traversal kernels store only t, u, v and ids. */
+void isect__finish_hit(const isect_geometry *g, const isect_ray *ray, isect_hit *hit);
+
+/* A miss record. */
+void isect__set_miss(isect_hit *hit);
+
+/* ------------------------------------------------------------ scene */
+
+/* One valid primitive as the acceleration builders see it: 32 bytes. */
+typedef struct isect_prim_ref {
+    float lo[3];
+    uint32_t geom_id;
+    float hi[3];
+    uint32_t prim_id;
+} isect_prim_ref;
+
+struct isect_bvh; /* acceleration structure, owned by bvh*.c */
+
+struct isect_scene {
+    isect_allocator alloc;
+    isect_geometry *geoms;
+    uint32_t geom_count;
+    uint32_t geom_capacity;
+    size_t prim_count; /* sum over geometries */
+    bool committed;
+    isect_build_options options;
+    isect_scene_stats stats;
+    struct isect_bvh *bvh;
+};
+
+/* The reference path: every valid primitive of every geometry, in order. */
+void isect__scan_intersect(const isect_scene *s, const isect_ray_prep *r, isect_hit *best);
+bool isect__scan_occluded(const isect_scene *s, const isect_ray_prep *r);
+
+/* ------------------------------------------------------------- BVH */
+
+/* Build s->bvh over refs[0..count) (refs may be reordered or freed by the
+ * builder: ownership passes to it).  Fills the BVH fields of s->stats. */
+isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count,
+                              const isect_build_options *options);
+void isect__bvh_release(isect_scene *s);
+void isect__bvh_intersect(const isect_scene *s, const isect_ray_prep *r, isect_hit *best);
+bool isect__bvh_occluded(const isect_scene *s, const isect_ray_prep *r);
+
+#endif /* ISECT_INTERNAL_H */

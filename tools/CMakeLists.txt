@@ -1,0 +1,21 @@
+# The isect command-line tool: every tools/*.c file.  libpng and zlib are
+# required for the tool (not for the library); Embree is optional and only
+# enables `isect bench --vs-embree`.
+find_package(PNG REQUIRED)
+find_package(ZLIB REQUIRED)
+file(GLOB ISECT_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
+add_executable(isect ${ISECT_TOOL_SOURCES})
+target_include_directories(isect PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(isect PRIVATE isect_static PNG::PNG ZLIB::ZLIB m)
+target_compile_definitions(isect PRIVATE _GNU_SOURCE)
+find_path(EMBREE3_INCLUDE_DIR embree3/rtcore.h)
+find_library(EMBREE3_LIBRARY embree3)
+if(EMBREE3_INCLUDE_DIR AND EMBREE3_LIBRARY)
+  message(STATUS "isect: Embree 3 found, `isect bench --vs-embree` enabled")
+  target_compile_definitions(isect PRIVATE ISECT_HAVE_EMBREE=1)
+  target_include_directories(isect PRIVATE ${EMBREE3_INCLUDE_DIR})
+  target_link_libraries(isect PRIVATE ${EMBREE3_LIBRARY})
+else()
+  message(STATUS "isect: Embree 3 not found, `isect bench --vs-embree` disabled")
+endif()
+install(TARGETS isect RUNTIME DESTINATION bin)
