@@ -168,6 +168,15 @@ bool isect__prim_intersect(const isect_geometry *g, uint32_t prim, const isect_r
 /* Any hit of primitive `prim` with t in [tmin, tmax]. */
 bool isect__prim_occluded(const isect_geometry *g, uint32_t prim, const isect_ray_prep *r);
 
+/* User-geometry parts of isect__prim_intersect / isect__prim_occluded. */
+bool isect__user_prim_intersect(const isect_geometry *g, uint32_t prim, const isect_ray_prep *r,
+                                isect_hit *best);
+bool isect__user_prim_occluded(const isect_geometry *g, uint32_t prim, const isect_ray_prep *r);
+
+/* Per-kind parts of isect__finish_hit. */
+void isect__triangle_finish(const isect_geometry *g, isect_hit *hit);
+void isect__sphere_finish(const isect_geometry *g, const isect_ray *ray, isect_hit *hit);
+
 /* After the search: compute ng (and a sphere's u, v) of the hit in *hit.
  * Traversal kernels store only t, u, v and ids. */
 void isect__finish_hit(const isect_geometry *g, const isect_ray *ray, isect_hit *hit);
@@ -199,14 +208,24 @@ struct isect_scene {
     struct isect_bvh *bvh;
 };
 
+/* Append a zeroed geometry of `kind` with prim_count primitives to an
+ * uncommitted scene (checks the scene, the limits, and grows the array);
+ * *out points into s->geoms until the next append. */
+isect_status isect__scene_append(isect_scene *s, isect_geom_kind kind, size_t prim_count,
+                                 const char *caller, isect_geometry **out);
+/* Copy `bytes` bytes into a new buffer of the scene (NULL on failure). */
+void *isect__scene_copy(isect_scene *s, const void *src, size_t bytes);
+
 /* The reference path: every valid primitive of every geometry, in order. */
 void isect__scan_intersect(const isect_scene *s, const isect_ray_prep *r, isect_hit *best);
 bool isect__scan_occluded(const isect_scene *s, const isect_ray_prep *r);
 
 /* ------------------------------------------------------------- BVH */
 
-/* Build s->bvh over refs[0..count) (refs may be reordered or freed by the
- * builder: ownership passes to it).  Fills the BVH fields of s->stats. */
+/* Build s->bvh over refs[0..count) (count may be 0).  Ownership of refs (an
+ * isect__alloc block) passes to the builder, which frees it, on failure too.
+ * Fills the BVH fields of s->stats (sah_cost, node/leaf counts, depth,
+ * max_leaf_primitives, accel_bytes); the caller times it. */
 isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count,
                               const isect_build_options *options);
 void isect__bvh_release(isect_scene *s);

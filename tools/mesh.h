@@ -23,4 +23,25 @@ typedef struct tool_mesh {
 bool mesh_load(const char *path, tool_mesh *mesh, char *err, size_t err_size);
 void mesh_free(tool_mesh *mesh);
 
+/* ---- loader internals (tools/mesh.c, obj_load.c, ply_load.c) ----------- */
+
+/* The two parsers behind mesh_load; same contract as mesh_load. */
+bool mesh_load_obj(const char *path, tool_mesh *mesh, char *err, size_t err_size);
+bool mesh_load_ply(const char *path, tool_mesh *mesh, char *err, size_t err_size);
+
+/* Parse a decimal (or anything strtof accepts) starting at p into a float
+ * with strtof's rounding (correctly rounded, "C" locale).  Returns the end
+ * of the number, or NULL when p does not start a number.  A fast exact path
+ * handles ordinary decimals; everything else goes to strtof.  The number
+ * must be followed by a NUL somewhere (strtof may look ahead). */
+const char *mesh_parse_float(const char *p, float *out);
+
+/* snprintf into err (never overflows; err may be NULL). */
+void mesh_error(char *err, size_t err_size, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+
+/* *p = realloc(*p, n * elem) with n >= need, growing geometrically from *cap;
+ * false on size_t overflow or allocation failure (*p is then unchanged). */
+bool mesh_grow(void **p, size_t *cap, size_t need, size_t elem);
+
 #endif

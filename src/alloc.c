@@ -1,0 +1,44 @@
+/*
+ * alloc.c — every allocation of the library goes through here, to the
+ * scene's allocator (malloc-based by default), so that a caller can count,
+ * limit or fail allocations (the fault-injection tests do).
+ */
+#include "internal.h"
+
+#include <stdlib.h>
+
+static void *default_aligned_alloc(void *user, size_t alignment, size_t size)
+{
+    (void)user;
+    void *p = NULL;
+    if (posix_memalign(&p, alignment < sizeof(void *) ? sizeof(void *) : alignment, size) != 0)
+        return NULL;
+    return p;
+}
+
+static void default_release(void *user, void *ptr)
+{
+    (void)user;
+    free(ptr);
+}
+
+const isect_allocator isect__default_allocator = {default_aligned_alloc, default_release, NULL};
+
+void *isect__alloc(const isect_allocator *alloc, size_t size)
+{
+    return alloc->aligned_alloc(alloc->user, 64, size ? size : 1);
+}
+
+void *isect__alloc_array(const isect_allocator *alloc, size_t count, size_t elem)
+{
+    size_t bytes;
+    if (!isect__mul_size(count, elem, &bytes))
+        return NULL;
+    return isect__alloc(alloc, bytes);
+}
+
+void isect__free(const isect_allocator *alloc, void *ptr)
+{
+    if (ptr)
+        alloc->release(alloc->user, ptr);
+}

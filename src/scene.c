@@ -1,0 +1,237 @@
+/*
+ * scene.c — the scene object: creation and release, the geometry list, and
+ * commit (validate every geometry, compute primitive bounds, build the
+ * acceleration structure), and its statistics.
+ */
+#include "internal.h"
+
+#include <time.h>
+
+isect_status isect_scene_create(isect_scene **out) { return isect_scene_create_with_allocator(NULL, out); }
+
+isect_status isect_scene_create_with_allocator(const isect_allocator *allocator, isect_scene **out)
+{
+    if (!out)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "isect_scene_create: NULL output pointer");
+    *out = NULL;
+    if (allocator && (!allocator->aligned_alloc || !allocator->release))
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT,
+                           "isect_scene_create_with_allocator: allocator without both functions");
+    const isect_allocator *a = allocator ? allocator : &isect__default_allocator;
+    isect_scene *s = isect__alloc(a, sizeof *s);
+    if (!s)
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_create: out of memory");
+    memset(s, 0, sizeof *s);
+    s->alloc = *a;
+    isect_build_options_init(&s->options);
+    *out = s;
+    return ISECT_OK;
+}
+
+static void release_geometry(isect_scene *s, isect_geometry *g)
+{
+    isect__free(&s->alloc, g->owned_a);
+    isect__free(&s->alloc, g->owned_b);
+    isect__free(&s->alloc, g->valid);
+}
+
+void isect_scene_release(isect_scene *s)
+{
+    if (!s)
+        return;
+    isect__bvh_release(s);
+    for (uint32_t i = 0; i < s->geom_count; i++)
+        release_geometry(s, &s->geoms[i]);
+    isect__free(&s->alloc, s->geoms);
+    isect_allocator a = s->alloc;
+    isect__free(&a, s);
+}
+
+isect_status isect__scene_append(isect_scene *s, isect_geom_kind kind, size_t prim_count,
+                                 const char *caller, isect_geometry **out)
+{
+    if (s->committed)
+        return isect__fail(ISECT_ERROR_INVALID_OPERATION,
+                           "%s: the scene is committed and can no longer change", caller);
+    if (s->geom_count >= ISECT_MAX_GEOMETRIES)
+        return isect__fail(ISECT_ERROR_OVERFLOW, "%s: a scene holds at most %u geometries", caller,
+                           ISECT_MAX_GEOMETRIES);
+    if (prim_count > ISECT_MAX_PRIMITIVES || s->prim_count + prim_count > ISECT_MAX_PRIMITIVES)
+        return isect__fail(ISECT_ERROR_OVERFLOW,
+                           "%s: %zu more primitives would exceed the limit of %u per scene", caller,
+                           prim_count, ISECT_MAX_PRIMITIVES);
+    if (s->geom_count == s->geom_capacity) {
+        uint32_t cap = s->geom_capacity ? s->geom_capacity * 2 : 8;
+        isect_geometry *g = isect__alloc_array(&s->alloc, cap, sizeof *g);
+        if (!g)
+            return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory", caller);
+        if (s->geom_count)
+            memcpy(g, s->geoms, s->geom_count * sizeof *g);
+        isect__free(&s->alloc, s->geoms);
+        s->geoms = g;
+        s->geom_capacity = cap;
+    }
+    isect_geometry *g = &s->geoms[s->geom_count];
+    memset(g, 0, sizeof *g);
+    g->kind = kind;
+    g->id = s->geom_count++;
+    g->prim_count = (uint32_t)prim_count;
+    g->prim_offset = (uint32_t)s->prim_count;
+    s->prim_count += prim_count;
+    *out = g;
+    return ISECT_OK;
+}
+
+void *isect__scene_copy(isect_scene *s, const void *src, size_t bytes)
+{
+    void *p = isect__alloc(&s->alloc, bytes);
+    if (p)
+        memcpy(p, src, bytes);
+    return p;
+}
+
+void isect_build_options_init(isect_build_options *o)
+{
+    if (!o)
+        return;
+    memset(o, 0, sizeof *o);
+    o->accel = ISECT_ACCEL_BVH;
+    o->quality = ISECT_BUILD_DEFAULT;
+    o->max_leaf_size = 0;
+    o->threads = 0;
+}
+
+/* ----------------------------------------------------------- commit */
+
+typedef struct bounds_job {
+    const isect_geometry *g;
+    isect_prim_ref *refs; /* indexed by the scene-wide primitive index */
+} bounds_job;
+
+static void bounds_range(void *ctx, size_t begin, size_t end)
+{
+    bounds_job *job = ctx;
+    const isect_geometry *g = job->g;
+    for (size_t i = begin; i < end; i++) {
+        isect_prim_ref *r = &job->refs[g->prim_offset + i];
+        bool ok = isect__prim_bounds(g, (uint32_t)i, r->lo, r->hi);
+        g->valid[i] = ok;
+        r->geom_id = ok ? g->id : ISECT_INVALID_ID;
+        r->prim_id = (uint32_t)i;
+    }
+}
+
+static double now_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void free_valid(isect_scene *s)
+{
+    for (uint32_t i = 0; i < s->geom_count; i++) {
+        isect__free(&s->alloc, s->geoms[i].valid);
+        s->geoms[i].valid = NULL;
+    }
+}
+
+isect_status isect_scene_commit(isect_scene *s, const isect_build_options *options)
+{
+    static const char *fn = "isect_scene_commit";
+    if (!s)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: NULL scene", fn);
+    if (s->committed)
+        return isect__fail(ISECT_ERROR_INVALID_OPERATION, "%s: the scene is already committed", fn);
+    isect_build_options o;
+    if (options)
+        o = *options;
+    else
+        isect_build_options_init(&o);
+    if (o.accel != ISECT_ACCEL_BVH && o.accel != ISECT_ACCEL_SCAN)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: unknown accel %d", fn, (int)o.accel);
+    if (o.quality != ISECT_BUILD_DEFAULT && o.quality != ISECT_BUILD_FAST && o.quality != ISECT_BUILD_HIGH)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: unknown build quality %d", fn,
+                           (int)o.quality);
+
+    /* shared index buffers are checked now: they may have been filled after the add call */
+    for (uint32_t gi = 0; gi < s->geom_count; gi++) {
+        const isect_geometry *g = &s->geoms[gi];
+        if (g->kind != ISECT_GEOM_TRIANGLES || g->owned_b)
+            continue;
+        for (size_t i = 0; i < 3 * (size_t)g->prim_count; i++)
+            if (g->indices[i] >= g->vertex_count)
+                return isect__fail(ISECT_ERROR_OUT_OF_RANGE,
+                                   "%s: geometry %u, triangle %zu uses vertex %u, but there are %zu vertices",
+                                   fn, gi, i / 3, g->indices[i], g->vertex_count);
+    }
+
+    isect_prim_ref *refs = isect__alloc_array(&s->alloc, s->prim_count, sizeof *refs);
+    if (!refs)
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory for %zu primitive bounds", fn,
+                           s->prim_count);
+    for (uint32_t gi = 0; gi < s->geom_count; gi++) {
+        isect_geometry *g = &s->geoms[gi];
+        g->valid = isect__alloc(&s->alloc, g->prim_count);
+        if (!g->valid) {
+            free_valid(s);
+            isect__free(&s->alloc, refs);
+            return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
+        }
+    }
+    unsigned threads = isect__resolve_threads(o.threads);
+    for (uint32_t gi = 0; gi < s->geom_count; gi++) {
+        bounds_job job = {&s->geoms[gi], refs};
+        isect__parallel_for(s->geoms[gi].prim_count, 4096, threads, bounds_range, &job);
+    }
+
+    /* keep the valid primitives, in scene order */
+    size_t n = 0;
+    isect_scene_stats *st = &s->stats;
+    memset(st, 0, sizeof *st);
+    for (int i = 0; i < 3; i++) {
+        st->bounds_lower[i] = INFINITY;
+        st->bounds_upper[i] = -INFINITY;
+    }
+    for (size_t i = 0; i < s->prim_count; i++) {
+        if (refs[i].geom_id == ISECT_INVALID_ID)
+            continue;
+        for (int k = 0; k < 3; k++) {
+            st->bounds_lower[k] = fminf(st->bounds_lower[k], refs[i].lo[k]);
+            st->bounds_upper[k] = fmaxf(st->bounds_upper[k], refs[i].hi[k]);
+        }
+        refs[n++] = refs[i];
+    }
+    st->geometry_count = s->geom_count;
+    st->primitive_count = s->prim_count;
+    st->invalid_primitive_count = s->prim_count - n;
+    st->accel = o.accel;
+
+    if (o.accel == ISECT_ACCEL_BVH) {
+        double t0 = now_seconds();
+        isect_status bs = isect__bvh_build(s, refs, n, &o);
+        if (bs != ISECT_OK) {
+            free_valid(s);
+            return bs;
+        }
+        st->build_seconds = now_seconds() - t0;
+    } else {
+        isect__free(&s->alloc, refs);
+        st->node_count = 0;
+    }
+    s->options = o;
+    s->committed = true;
+    return ISECT_OK;
+}
+
+isect_status isect_scene_get_stats(const isect_scene *s, isect_scene_stats *stats)
+{
+    if (!s || !stats)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "isect_scene_get_stats: NULL %s",
+                           !s ? "scene" : "stats");
+    if (!s->committed)
+        return isect__fail(ISECT_ERROR_INVALID_OPERATION,
+                           "isect_scene_get_stats: the scene is not committed");
+    *stats = s->stats;
+    return ISECT_OK;
+}

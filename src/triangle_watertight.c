@@ -1,0 +1,80 @@
+/*
+ * triangle_watertight.c — the production ray/triangle test: Woop, Benthin,
+ * Wald, "Watertight Ray/Triangle Intersection", JCGT 2(1), 2013.
+ *
+ * The ray is made the +z axis by a permutation and a shear (isect_ray_prep);
+ * the triangle's corners are transformed the same way and the three 2-D edge
+ * functions U, V, W are evaluated at the origin.  Edges shared by two
+ * triangles give exactly the same edge-function value (with opposite sign) in
+ * both, so a ray through a shared edge or vertex can never slip between them.
+ * When an edge function is exactly 0 it is recomputed in double (products of
+ * floats are exact there), as the paper prescribes.
+ *
+ * Every traversal kernel (scalar and SIMD) must perform these float
+ * operations in this order, without FMA contraction (the build uses
+ * -ffp-contract=off), to return the same bits.
+ */
+#include "internal.h"
+
+bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *p)
+{
+    const float *o = ray->org, *d = ray->dir;
+    for (int i = 0; i < 3; i++)
+        if (!isfinite(o[i]) || !isfinite(d[i]))
+            return false;
+    if (isnan(ray->tmin) || isnan(ray->tmax) || !(ray->tmin <= ray->tmax))
+        return false;
+    float ax = fabsf(d[0]), ay = fabsf(d[1]), az = fabsf(d[2]);
+    int kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
+    if (d[kz] == 0.0f)
+        return false; /* zero direction */
+    p->ray = *ray;
+    p->kz = kz;
+    p->kx = kz == 2 ? 0 : kz + 1;
+    p->ky = p->kx == 2 ? 0 : p->kx + 1;
+    p->Sx = d[p->kx] / d[kz];
+    p->Sy = d[p->ky] / d[kz];
+    p->Sz = 1.0f / d[kz];
+    return true;
+}
+
+bool isect__triangle_watertight(const isect_ray_prep *r, const float a[3], const float b[3],
+                                const float c[3], float tmin, float tmax, float *t_out,
+                                float *u_out, float *v_out)
+{
+    const float *o = r->ray.org;
+    const int kx = r->kx, ky = r->ky, kz = r->kz;
+    /* corners relative to the ray origin */
+    const float A[3] = {a[0] - o[0], a[1] - o[1], a[2] - o[2]};
+    const float B[3] = {b[0] - o[0], b[1] - o[1], b[2] - o[2]};
+    const float C[3] = {c[0] - o[0], c[1] - o[1], c[2] - o[2]};
+    /* shear and scale into the ray's space */
+    const float Ax = A[kx] - r->Sx * A[kz], Ay = A[ky] - r->Sy * A[kz];
+    const float Bx = B[kx] - r->Sx * B[kz], By = B[ky] - r->Sy * B[kz];
+    const float Cx = C[kx] - r->Sx * C[kz], Cy = C[ky] - r->Sy * C[kz];
+    /* scaled barycentrics: the 2-D edge functions */
+    float U = Cx * By - Cy * Bx;
+    float V = Ax * Cy - Ay * Cx;
+    float W = Bx * Ay - By * Ax;
+    if (U == 0.0f || V == 0.0f || W == 0.0f) {
+        U = (float)((double)Cx * (double)By - (double)Cy * (double)Bx);
+        V = (float)((double)Ax * (double)Cy - (double)Ay * (double)Cx);
+        W = (float)((double)Bx * (double)Ay - (double)By * (double)Ax);
+    }
+    /* both sides count: the signs must agree (zeros allowed: edges hit) */
+    if ((U < 0.0f || V < 0.0f || W < 0.0f) && (U > 0.0f || V > 0.0f || W > 0.0f))
+        return false;
+    const float det = U + V + W;
+    if (det == 0.0f)
+        return false; /* degenerate in the ray's view (zero area, edge-on) */
+    const float Az = r->Sz * A[kz], Bz = r->Sz * B[kz], Cz = r->Sz * C[kz];
+    const float T = U * Az + V * Bz + W * Cz;
+    const float rcp = 1.0f / det;
+    const float t = T * rcp;
+    if (!(t >= tmin && t <= tmax))
+        return false;
+    *t_out = t;
+    *u_out = V * rcp;
+    *v_out = W * rcp;
+    return true;
+}

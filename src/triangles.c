@@ -1,0 +1,112 @@
+/*
+ * triangles.c — indexed triangle meshes: adding one to a scene (shared or
+ * copied buffers), per-triangle bounds and validity, and the hit's normal.
+ */
+#include "internal.h"
+
+isect_status isect_scene_add_triangles(isect_scene *s, const float *vertices, size_t vertex_count,
+                                       size_t vertex_stride, const uint32_t *indices,
+                                       size_t triangle_count, unsigned flags, uint32_t *geom_id)
+{
+    static const char *fn = "isect_scene_add_triangles";
+    if (!s || !vertices || !indices)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: NULL %s", fn,
+                           !s ? "scene" : !vertices ? "vertices" : "indices");
+    if (flags & ~(unsigned)ISECT_BUFFER_SHARED)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: unknown flags 0x%x", fn, flags);
+    if (vertex_stride == 0)
+        vertex_stride = 3 * sizeof(float);
+    if (vertex_stride < 3 * sizeof(float) || vertex_stride % sizeof(float) != 0)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT,
+                           "%s: vertex stride %zu bytes (must be >= 12 and a multiple of 4)", fn,
+                           vertex_stride);
+    if (vertex_count == 0 || triangle_count == 0)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: zero %s count", fn,
+                           vertex_count == 0 ? "vertex" : "triangle");
+    if (vertex_count > UINT32_MAX)
+        return isect__fail(ISECT_ERROR_OVERFLOW, "%s: %zu vertices (uint32 indices address at most 2^32)",
+                           fn, vertex_count);
+    size_t vbytes, ibytes, tmp;
+    if (!isect__mul_size(vertex_count - 1, vertex_stride, &tmp) ||
+        __builtin_add_overflow(tmp, 3 * sizeof(float), &vbytes) ||
+        !isect__mul_size(triangle_count, 3 * sizeof(uint32_t), &ibytes))
+        return isect__fail(ISECT_ERROR_OVERFLOW, "%s: buffer size overflows size_t", fn);
+    bool shared = flags & ISECT_BUFFER_SHARED;
+    if (!shared) {
+        /* copied data can be checked now, which names the culprit early */
+        for (size_t i = 0; i < 3 * triangle_count; i++)
+            if (indices[i] >= vertex_count)
+                return isect__fail(ISECT_ERROR_OUT_OF_RANGE,
+                                   "%s: triangle %zu uses vertex %u, but there are %zu vertices", fn,
+                                   i / 3, indices[i], vertex_count);
+    }
+    isect_geometry *g;
+    isect_status st = isect__scene_append(s, ISECT_GEOM_TRIANGLES, triangle_count, fn, &g);
+    if (st != ISECT_OK)
+        return st;
+    g->vertex_count = vertex_count;
+    g->vertex_stride = vertex_stride;
+    if (shared) {
+        g->vertices = vertices;
+        g->indices = indices;
+    } else {
+        /* copy the vertices packed (stride 12) */
+        size_t packed;
+        if (!isect__mul_size(vertex_count, 3 * sizeof(float), &packed))
+            return isect__fail(ISECT_ERROR_OVERFLOW, "%s: buffer size overflows size_t", fn);
+        float *v = isect__alloc(&s->alloc, packed);
+        uint32_t *ix = v ? isect__scene_copy(s, indices, ibytes) : NULL;
+        if (!v || !ix) {
+            isect__free(&s->alloc, v);
+            s->geom_count--;
+            s->prim_count -= triangle_count;
+            return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory copying %zu bytes", fn,
+                               packed + ibytes);
+        }
+        for (size_t i = 0; i < vertex_count; i++)
+            memcpy(v + 3 * i, (const char *)vertices + i * vertex_stride, 3 * sizeof(float));
+        g->vertices = v;
+        g->vertex_stride = 3 * sizeof(float);
+        g->indices = ix;
+        g->owned_a = v;
+        g->owned_b = ix;
+    }
+    (void)vbytes;
+    if (geom_id)
+        *geom_id = g->id;
+    return ISECT_OK;
+}
+
+bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3])
+{
+    const uint32_t *ix = isect__triangle(g, prim);
+    const float *p[3] = {isect__vertex(g, ix[0]), isect__vertex(g, ix[1]), isect__vertex(g, ix[2])};
+    for (int k = 0; k < 3; k++) {
+        for (int i = 0; i < 3; i++)
+            if (!isfinite(p[k][i]))
+                return false;
+    }
+    /* two equal corners: U + V + W is exactly 0 in the watertight test, so
+     * the triangle can never hit; leave it out of the acceleration structure */
+    for (int k = 0; k < 3; k++) {
+        const float *x = p[k], *y = p[(k + 1) % 3];
+        if (x[0] == y[0] && x[1] == y[1] && x[2] == y[2])
+            return false;
+    }
+    for (int i = 0; i < 3; i++) {
+        lo[i] = fminf(p[0][i], fminf(p[1][i], p[2][i]));
+        hi[i] = fmaxf(p[0][i], fmaxf(p[1][i], p[2][i]));
+    }
+    return true;
+}
+
+void isect__triangle_finish(const isect_geometry *g, isect_hit *hit)
+{
+    const uint32_t *ix = isect__triangle(g, hit->prim_id);
+    const float *a = isect__vertex(g, ix[0]), *b = isect__vertex(g, ix[1]), *c = isect__vertex(g, ix[2]);
+    float e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    float e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    hit->ng[0] = e1[1] * e2[2] - e1[2] * e2[1];
+    hit->ng[1] = e1[2] * e2[0] - e1[0] * e2[2];
+    hit->ng[2] = e1[0] * e2[1] - e1[1] * e2[0];
+}
