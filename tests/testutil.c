@@ -77,3 +77,16 @@ const char *tu_shared_dir(void)
     }
     return NULL;
 }
+
+double tu_scale(void)
+{
+    const char *e = getenv("ISECT_TEST_SCALE");
+    double s = e ? atof(e) : 1.0;
+    return s > 0.0 ? s : 1.0;
+}
+
+size_t tu_scaled(size_t n)
+{
+    double v = (double)n * tu_scale();
+    return v < 1.0 ? 1 : (size_t)v;
+}

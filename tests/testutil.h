@@ -78,6 +78,11 @@ void tu_unit_vector(tu_rng *r, float v[3]);    /* uniform on the sphere */
  * working directory), or NULL when it is not there. */
 const char *tu_shared_dir(void);
 
+/* Scale factor for test sizes: env ISECT_TEST_SCALE (default 1; the
+ * sanitizer runs in CI set it below 1).  tu_scaled(n) = max(1, n * scale). */
+double tu_scale(void);
+size_t tu_scaled(size_t n);
+
 /* Exit code ctest reads as "skipped". */
 #define TU_SKIP 77
 
