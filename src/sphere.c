@@ -121,9 +121,11 @@ isect_status isect_scene_add_spheres(isect_scene *s, const float *spheres, size_
                            "%s: stride %zu bytes (must be >= 16 and a multiple of 4)", fn, stride);
     if (count == 0)
         return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: zero sphere count", fn);
-    size_t packed;
+    size_t packed, last;
+    /* the byte after the last record, (count - 1) * stride + 16, must fit */
     if (!isect__mul_size(count, 4 * sizeof(float), &packed) ||
-        !isect__mul_size(count - 1, stride, &(size_t){0}))
+        !isect__mul_size(count - 1, stride, &last) ||
+        __builtin_add_overflow(last, 4 * sizeof(float), &last))
         return isect__fail(ISECT_ERROR_OVERFLOW, "%s: buffer size overflows size_t", fn);
     isect_geometry *g;
     isect_status st = isect__scene_append(s, ISECT_GEOM_SPHERES, count, fn, &g);

@@ -31,6 +31,11 @@ isect_status isect_scene_add_triangles(isect_scene *s, const float *vertices, si
         __builtin_add_overflow(tmp, 3 * sizeof(float), &vbytes) ||
         !isect__mul_size(triangle_count, 3 * sizeof(uint32_t), &ibytes))
         return isect__fail(ISECT_ERROR_OVERFLOW, "%s: buffer size overflows size_t", fn);
+    /* the per-scene limit is checked again when appending; checking it here
+     * first keeps a huge count from reading (copy mode) past the buffer */
+    if (triangle_count > ISECT_MAX_PRIMITIVES)
+        return isect__fail(ISECT_ERROR_OVERFLOW, "%s: %zu triangles exceed the limit of %u per scene",
+                           fn, triangle_count, ISECT_MAX_PRIMITIVES);
     bool shared = flags & ISECT_BUFFER_SHARED;
     if (!shared) {
         /* copied data can be checked now, which names the culprit early */
