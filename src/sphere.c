@@ -29,8 +29,9 @@ bool isect__sphere_bounds(const isect_geometry *g, uint32_t prim, float lo[3], f
     return true;
 }
 
-bool isect__sphere_intersect(const isect_ray *ray, const float s[4], float tmin, float tmax,
-                             float *t_out)
+/* Both roots t0 <= t1 of the ray's quadratic, in double; false when the
+ * line misses the sphere (or the radius is not > 0). */
+static bool sphere_roots(const isect_ray *ray, const float s[4], double *t0_out, double *t1_out)
 {
     const double r = s[3];
     if (!(r > 0.0) || !isfinite(r))
@@ -67,6 +68,17 @@ bool isect__sphere_intersect(const isect_ray *ray, const float s[4], float tmin,
         t0 = t1;
         t1 = tmp;
     }
+    *t0_out = t0;
+    *t1_out = t1;
+    return true;
+}
+
+bool isect__sphere_intersect(const isect_ray *ray, const float s[4], float tmin, float tmax,
+                             float *t_out)
+{
+    double t0, t1;
+    if (!sphere_roots(ray, s, &t0, &t1))
+        return false;
     /* round to float first, then test the interval, so the answer is
      * consistent with the t reported */
     float f0 = (float)t0, f1 = (float)t1;
@@ -81,13 +93,21 @@ bool isect__sphere_intersect(const isect_ray *ray, const float s[4], float tmin,
     return false;
 }
 
-/* Normal and (u, v) of a sphere hit from its t (see isect_hit in isect.h). */
+/* Normal and (u, v) of a sphere hit from its t (see isect_hit in isect.h).
+ * The float t alone cannot place the hit point on a sphere that is small
+ * compared with its distance (at 1e6 an ulp of t is 0.06, more than a tenth
+ * of a unit radius), so the normal comes from the double root that rounded
+ * to hit->t. */
 void isect__sphere_finish(const isect_geometry *g, const isect_ray *ray, isect_hit *hit)
 {
     const float *s = isect__sphere(g, hit->prim_id);
+    double t = hit->t, t0, t1;
+    if (sphere_roots(ray, s, &t0, &t1))
+        t = (float)t0 == hit->t ? t0 : (float)t1 == hit->t ? t1
+            : fabs(t0 - hit->t) <= fabs(t1 - hit->t) ? t0 : t1;
     double n[3], len = 0.0;
     for (int i = 0; i < 3; i++) {
-        n[i] = ((double)ray->org[i] + (double)hit->t * ray->dir[i]) - s[i];
+        n[i] = ((double)ray->org[i] - s[i]) + t * ray->dir[i];
         len += n[i] * n[i];
     }
     len = sqrt(len);
