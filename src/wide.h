@@ -1,0 +1,112 @@
+/*
+ * wide.h — the 8-wide BVH that traversal runs on: its node and leaf-block
+ * layout, and the traversal kernels (scalar reference, AVX2, AVX-512),
+ * one of which is chosen at run time from the CPU.
+ *
+ * The binary SAH tree of bvh_build.c is collapsed into 8-wide nodes
+ * (Dammertz et al. 2008, "Shallow Bounding Volume Hierarchies for Fast SIMD
+ * Ray Tracing of Incoherent Rays"; Wald, Benthin, Boulos 2008, "Getting Rid
+ * of Packets"): each node keeps its children's boxes in structure-of-arrays
+ * form so that one ray is tested against all eight at once.  Leaves are
+ * runs of blocks of eight primitives; a triangle block stores the three
+ * corners of its triangles, also as structure of arrays, for the watertight
+ * test vectorised across the block (Woop et al. 2013), which performs per
+ * lane exactly the float operations of isect__triangle_watertight.
+ */
+#ifndef ISECT_WIDE_H
+#define ISECT_WIDE_H
+
+#include "internal.h"
+
+#define ISECT_WIDE 8
+
+/* Child reference: ISECT_CHILD_EMPTY, an inner node index, or
+ * ISECT_CHILD_LEAF | first block index. */
+#define ISECT_CHILD_EMPTY 0xFFFFFFFFu
+#define ISECT_CHILD_LEAF 0x80000000u
+
+/* 256 bytes, 64-byte aligned.  Empty slots have lo = +inf, hi = -inf, which
+ * no slab test accepts.  For a leaf child, aux holds the numbers of its
+ * triangle blocks (bits 0-7) and generic blocks (bits 8-15) that follow
+ * each other from the first block. */
+typedef struct isect_node8 {
+    float lo_x[8], hi_x[8], lo_y[8], hi_y[8], lo_z[8], hi_z[8];
+    uint32_t child[8];
+    uint32_t aux[8];
+} isect_node8;
+
+/* 352 bytes: eight primitives.  A triangle block holds corners
+ * v[corner][axis][lane]; a generic block (spheres, user geometry) uses only
+ * the ids and goes through isect__prim_intersect.  Unused lanes have NaN
+ * corners (no test accepts them) and geom_id = ISECT_INVALID_ID. */
+typedef struct isect_block8 {
+    float v[3][3][8];
+    uint32_t geom_id[8];
+    uint32_t prim_id[8];
+} isect_block8;
+
+typedef struct isect_wide_bvh {
+    isect_node8 *nodes;  /* nodes[0] is the root */
+    size_t node_count;
+    isect_block8 *blocks;
+    size_t block_count;
+    uint32_t root;       /* a child reference: the root may be a leaf */
+    uint32_t root_aux;
+    float root_lo[3], root_hi[3];
+} isect_wide_bvh;
+
+/* The kernels.  Each finds the same hit as the scan (same t bits, ids). */
+typedef struct isect_wide_kernel {
+    const char *name;
+    void (*intersect)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
+                      isect_hit *best);
+    bool (*occluded)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r);
+} isect_wide_kernel;
+
+extern const isect_wide_kernel isect__wide_kernel_scalar;
+extern const isect_wide_kernel isect__wide_kernel_avx2;
+extern const isect_wide_kernel isect__wide_kernel_avx512;
+
+/* The kernel for this CPU, or the one named by the environment variable
+ * ISECT_KERNEL (scalar, avx2, avx512) when it is set and the CPU runs it. */
+const isect_wide_kernel *isect__wide_select_kernel(void);
+/* Every kernel this CPU can run, for the tests (NULL-terminated). */
+const isect_wide_kernel *const *isect__wide_kernels_available(void);
+
+/* Conservative slab test margins (Ize, "Robust BVH Ray Traversal", JCGT
+ * 2013): each slab distance (b - o) * (1/d) carries at most three roundings,
+ * a relative error of gamma(3) = 3u/(1-3u), u = 2^-24.  Near distances are
+ * moved down and far distances up by twice that (relative to |t|). */
+#define ISECT_SLAB_MARGIN (2.0f * (3.0f * 0x1p-24f) / (1.0f - 3.0f * 0x1p-24f))
+
+/* Per-ray constants of the box test. */
+typedef struct isect_box_prep {
+    float org[3];
+    float inv[3];  /* 1/dir; +-inf for zero components */
+    int near_is_hi[3];
+} isect_box_prep;
+
+static inline void isect__box_prep(const isect_ray_prep *r, isect_box_prep *b)
+{
+    for (int i = 0; i < 3; i++) {
+        b->org[i] = r->ray.org[i];
+        b->inv[i] = 1.0f / r->ray.dir[i];
+        b->near_is_hi[i] = signbit(b->inv[i]) != 0;
+    }
+}
+
+/* Lane-order-independent choice among candidate hits: the helper every
+ * kernel uses to merge a candidate (t, u, v, geom, prim) into *best. */
+static inline void isect__take_if_closer(isect_hit *best, float t, float u, float v, uint32_t geom,
+                                         uint32_t prim)
+{
+    if (isect__closer(t, geom, prim, best)) {
+        best->t = t;
+        best->u = u;
+        best->v = v;
+        best->geom_id = geom;
+        best->prim_id = prim;
+    }
+}
+
+#endif /* ISECT_WIDE_H */

@@ -1,0 +1,56 @@
+/*
+ * wide_select.c — run-time choice of the traversal kernel from the CPU
+ * (__builtin_cpu_supports), so one binary runs the fastest kernel the
+ * machine has and runs correctly on any x86-64.  The environment variable
+ * ISECT_KERNEL=scalar|avx2|avx512 forces one (for tests and benchmarks);
+ * a kernel the CPU cannot run is never chosen.
+ */
+#include "wide.h"
+
+#include <stdlib.h>
+
+static bool cpu_has_avx2(void)
+{
+#if defined(__x86_64__) || defined(__i386__)
+    return __builtin_cpu_supports("avx2");
+#else
+    return false;
+#endif
+}
+
+static bool cpu_has_avx512(void)
+{
+#if defined(__x86_64__) || defined(__i386__)
+    return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+           __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512bw");
+#else
+    return false;
+#endif
+}
+
+const isect_wide_kernel *const *isect__wide_kernels_available(void)
+{
+    static const isect_wide_kernel *list[4];
+    int n = 0;
+    list[n++] = &isect__wide_kernel_scalar;
+    if (cpu_has_avx2() && isect__wide_kernel_avx2.intersect)
+        list[n++] = &isect__wide_kernel_avx2;
+    if (cpu_has_avx512() && isect__wide_kernel_avx512.intersect)
+        list[n++] = &isect__wide_kernel_avx512;
+    list[n] = NULL;
+    return list;
+}
+
+const isect_wide_kernel *isect__wide_select_kernel(void)
+{
+    const isect_wide_kernel *const *avail = isect__wide_kernels_available();
+    const isect_wide_kernel *best = avail[0];
+    for (int i = 0; avail[i]; i++)
+        best = avail[i]; /* the list is ordered slowest to fastest */
+    const char *force = getenv("ISECT_KERNEL");
+    if (force && *force)
+        for (int i = 0; avail[i]; i++)
+            if (strcmp(avail[i]->name, force) == 0)
+                return avail[i];
+    return best;
+}

@@ -1,0 +1,271 @@
+/*
+ * wide_simd.inc — the 8-lane (256-bit) traversal and leaf kernels, included
+ * by wide_avx2.c (compiled with -mavx2) and wide_avx512.c (compiled for
+ * AVX-512VL, where the compiler uses mask registers and compress).  Define
+ * WIDE_KERNEL_NAME and WIDE_KERNEL_SYMBOL before including.
+ */
+#include <immintrin.h>
+
+typedef struct stack_entry {
+    uint32_t ref, aux;
+    float tnear;
+} stack_entry;
+
+#define STACK_SIZE (7 * 64 + 8)
+
+/* Per-ray broadcast constants. */
+typedef struct simd_ray {
+    __m256 org[3];     /* box test: origin */
+    __m256 inv[3];     /* 1/dir */
+    int near_off[3];   /* float offset of the near plane array in a node */
+    int far_off[3];
+    /* leaf test, in the ray's permuted axes */
+    __m256 okx, oky, okz, Sx, Sy, Sz;
+    int kx, ky, kz;
+} simd_ray;
+
+static inline void simd_ray_init(const isect_ray_prep *r, simd_ray *q)
+{
+    for (int a = 0; a < 3; a++) {
+        float inv = 1.0f / r->ray.dir[a];
+        q->org[a] = _mm256_set1_ps(r->ray.org[a]);
+        q->inv[a] = _mm256_set1_ps(inv);
+        int hi_first = signbit(inv) != 0;
+        q->near_off[a] = 16 * a + (hi_first ? 8 : 0);
+        q->far_off[a] = 16 * a + (hi_first ? 0 : 8);
+    }
+    q->kx = r->kx;
+    q->ky = r->ky;
+    q->kz = r->kz;
+    q->okx = _mm256_set1_ps(r->ray.org[r->kx]);
+    q->oky = _mm256_set1_ps(r->ray.org[r->ky]);
+    q->okz = _mm256_set1_ps(r->ray.org[r->kz]);
+    q->Sx = _mm256_set1_ps(r->Sx);
+    q->Sy = _mm256_set1_ps(r->Sy);
+    q->Sz = _mm256_set1_ps(r->Sz);
+}
+
+/* Bit i set when child box i meets [tmin, tmax]; tnear receives the
+ * conservative entry distances. */
+static inline unsigned node_test(const isect_node8 *n, const simd_ray *q, __m256 tmin, __m256 tmax,
+                                 __m256 *tnear_out)
+{
+    const float *base = (const float *)n;
+    __m256 tnear = tmin, tfar = tmax;
+    for (int a = 0; a < 3; a++) {
+        __m256 tn = _mm256_mul_ps(_mm256_sub_ps(_mm256_load_ps(base + q->near_off[a]), q->org[a]), q->inv[a]);
+        __m256 tf = _mm256_mul_ps(_mm256_sub_ps(_mm256_load_ps(base + q->far_off[a]), q->org[a]), q->inv[a]);
+        /* maxps/minps return the second operand when either is NaN */
+        tnear = _mm256_max_ps(tn, tnear);
+        tfar = _mm256_min_ps(tf, tfar);
+    }
+    const __m256 up = _mm256_set1_ps(1.0f + ISECT_SLAB_MARGIN);
+    const __m256 down = _mm256_set1_ps(1.0f - ISECT_SLAB_MARGIN);
+    tnear = _mm256_mul_ps(tnear, _mm256_blendv_ps(down, up, tnear));
+    tfar = _mm256_mul_ps(tfar, _mm256_blendv_ps(up, down, tfar));
+    *tnear_out = tnear;
+    return (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(tnear, tfar, _CMP_LE_OQ));
+}
+
+/* The eight lanes of a triangle block: returns the mask of lanes hit with t
+ * in [tmin, tmax] and their t, u, v. */
+static inline unsigned tri_block_test(const isect_block8 *bl, const simd_ray *q, __m256 tmin,
+                                      __m256 tmax, __m256 *t_out, __m256 *u_out, __m256 *v_out)
+{
+    const int kx = q->kx, ky = q->ky, kz = q->kz;
+    /* corners relative to the origin, in the ray's axes */
+    const __m256 Akx = _mm256_sub_ps(_mm256_load_ps(bl->v[0][kx]), q->okx);
+    const __m256 Aky = _mm256_sub_ps(_mm256_load_ps(bl->v[0][ky]), q->oky);
+    const __m256 Akz = _mm256_sub_ps(_mm256_load_ps(bl->v[0][kz]), q->okz);
+    const __m256 Bkx = _mm256_sub_ps(_mm256_load_ps(bl->v[1][kx]), q->okx);
+    const __m256 Bky = _mm256_sub_ps(_mm256_load_ps(bl->v[1][ky]), q->oky);
+    const __m256 Bkz = _mm256_sub_ps(_mm256_load_ps(bl->v[1][kz]), q->okz);
+    const __m256 Ckx = _mm256_sub_ps(_mm256_load_ps(bl->v[2][kx]), q->okx);
+    const __m256 Cky = _mm256_sub_ps(_mm256_load_ps(bl->v[2][ky]), q->oky);
+    const __m256 Ckz = _mm256_sub_ps(_mm256_load_ps(bl->v[2][kz]), q->okz);
+    /* shear */
+    const __m256 Ax = _mm256_sub_ps(Akx, _mm256_mul_ps(q->Sx, Akz));
+    const __m256 Ay = _mm256_sub_ps(Aky, _mm256_mul_ps(q->Sy, Akz));
+    const __m256 Bx = _mm256_sub_ps(Bkx, _mm256_mul_ps(q->Sx, Bkz));
+    const __m256 By = _mm256_sub_ps(Bky, _mm256_mul_ps(q->Sy, Bkz));
+    const __m256 Cx = _mm256_sub_ps(Ckx, _mm256_mul_ps(q->Sx, Ckz));
+    const __m256 Cy = _mm256_sub_ps(Cky, _mm256_mul_ps(q->Sy, Ckz));
+    /* edge functions */
+    __m256 U = _mm256_sub_ps(_mm256_mul_ps(Cx, By), _mm256_mul_ps(Cy, Bx));
+    __m256 V = _mm256_sub_ps(_mm256_mul_ps(Ax, Cy), _mm256_mul_ps(Ay, Cx));
+    __m256 W = _mm256_sub_ps(_mm256_mul_ps(Bx, Ay), _mm256_mul_ps(By, Ax));
+    const __m256 zero = _mm256_setzero_ps();
+    unsigned zmask = (unsigned)_mm256_movemask_ps(_mm256_or_ps(
+        _mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_EQ_OQ), _mm256_cmp_ps(V, zero, _CMP_EQ_OQ)),
+        _mm256_cmp_ps(W, zero, _CMP_EQ_OQ)));
+    if (__builtin_expect(zmask != 0, 0)) {
+        /* the paper's double-precision fallback, lane by lane */
+        float ax[8], ay[8], bx[8], by[8], cx[8], cy[8], uu[8], vv[8], ww[8];
+        _mm256_storeu_ps(ax, Ax), _mm256_storeu_ps(ay, Ay), _mm256_storeu_ps(bx, Bx);
+        _mm256_storeu_ps(by, By), _mm256_storeu_ps(cx, Cx), _mm256_storeu_ps(cy, Cy);
+        _mm256_storeu_ps(uu, U), _mm256_storeu_ps(vv, V), _mm256_storeu_ps(ww, W);
+        for (unsigned m = zmask; m; m &= m - 1) {
+            int l = __builtin_ctz(m);
+            uu[l] = (float)((double)cx[l] * (double)by[l] - (double)cy[l] * (double)bx[l]);
+            vv[l] = (float)((double)ax[l] * (double)cy[l] - (double)ay[l] * (double)cx[l]);
+            ww[l] = (float)((double)bx[l] * (double)ay[l] - (double)by[l] * (double)ax[l]);
+        }
+        U = _mm256_loadu_ps(uu);
+        V = _mm256_loadu_ps(vv);
+        W = _mm256_loadu_ps(ww);
+    }
+    const __m256 neg = _mm256_or_ps(_mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_LT_OQ), _mm256_cmp_ps(V, zero, _CMP_LT_OQ)),
+                                    _mm256_cmp_ps(W, zero, _CMP_LT_OQ));
+    const __m256 pos = _mm256_or_ps(_mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_GT_OQ), _mm256_cmp_ps(V, zero, _CMP_GT_OQ)),
+                                    _mm256_cmp_ps(W, zero, _CMP_GT_OQ));
+    const __m256 det = _mm256_add_ps(_mm256_add_ps(U, V), W);
+    /* lanes with mixed signs or det == 0 are out (NaN det stays in, as in
+     * the scalar code, and fails the t test below) */
+    __m256 ok = _mm256_andnot_ps(_mm256_and_ps(neg, pos), _mm256_cmp_ps(det, zero, _CMP_NEQ_UQ));
+    if (_mm256_movemask_ps(ok) == 0)
+        return 0;
+    const __m256 Az = _mm256_mul_ps(q->Sz, Akz);
+    const __m256 Bz = _mm256_mul_ps(q->Sz, Bkz);
+    const __m256 Cz = _mm256_mul_ps(q->Sz, Ckz);
+    const __m256 T = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(U, Az), _mm256_mul_ps(V, Bz)), _mm256_mul_ps(W, Cz));
+    const __m256 rcp = _mm256_div_ps(_mm256_set1_ps(1.0f), det);
+    const __m256 t = _mm256_mul_ps(T, rcp);
+    ok = _mm256_and_ps(ok, _mm256_and_ps(_mm256_cmp_ps(t, tmin, _CMP_GE_OQ), _mm256_cmp_ps(t, tmax, _CMP_LE_OQ)));
+    unsigned mask = (unsigned)_mm256_movemask_ps(ok);
+    if (mask) {
+        *t_out = t;
+        *u_out = _mm256_mul_ps(V, rcp);
+        *v_out = _mm256_mul_ps(W, rcp);
+    }
+    return mask;
+}
+
+static void leaf_intersect(const isect_scene *s, const isect_wide_bvh *w, uint32_t first,
+                           uint32_t aux, const isect_ray_prep *r, const simd_ray *q, isect_hit *best)
+{
+    uint32_t ntri = aux & 0xFF, ngen = (aux >> 8) & 0xFF;
+    const __m256 tmin = _mm256_set1_ps(r->ray.tmin);
+    for (uint32_t k = 0; k < ntri; k++) {
+        const isect_block8 *bl = &w->blocks[first + k];
+        __m256 t, u, v;
+        unsigned mask = tri_block_test(bl, q, tmin, _mm256_set1_ps(best->t), &t, &u, &v);
+        if (!mask)
+            continue;
+        float ts[8], us[8], vs[8];
+        _mm256_storeu_ps(ts, t);
+        _mm256_storeu_ps(us, u);
+        _mm256_storeu_ps(vs, v);
+        for (; mask; mask &= mask - 1) {
+            int l = __builtin_ctz(mask);
+            isect__take_if_closer(best, ts[l], us[l], vs[l], bl->geom_id[l], bl->prim_id[l]);
+        }
+    }
+    for (uint32_t k = ntri; k < ntri + ngen; k++) {
+        const isect_block8 *bl = &w->blocks[first + k];
+        for (int l = 0; l < ISECT_WIDE && bl->geom_id[l] != ISECT_INVALID_ID; l++)
+            isect__prim_intersect(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r, best);
+    }
+}
+
+static bool leaf_occluded(const isect_scene *s, const isect_wide_bvh *w, uint32_t first,
+                          uint32_t aux, const isect_ray_prep *r, const simd_ray *q)
+{
+    uint32_t ntri = aux & 0xFF, ngen = (aux >> 8) & 0xFF;
+    const __m256 tmin = _mm256_set1_ps(r->ray.tmin), tmax = _mm256_set1_ps(r->ray.tmax);
+    for (uint32_t k = 0; k < ntri; k++) {
+        __m256 t, u, v;
+        if (tri_block_test(&w->blocks[first + k], q, tmin, tmax, &t, &u, &v))
+            return true;
+    }
+    for (uint32_t k = ntri; k < ntri + ngen; k++) {
+        const isect_block8 *bl = &w->blocks[first + k];
+        for (int l = 0; l < ISECT_WIDE && bl->geom_id[l] != ISECT_INVALID_ID; l++)
+            if (isect__prim_occluded(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r))
+                return true;
+    }
+    return false;
+}
+
+static void simd_intersect(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
+                           isect_hit *best)
+{
+    if (w->root == ISECT_CHILD_EMPTY)
+        return;
+    simd_ray q;
+    simd_ray_init(r, &q);
+    const __m256 tmin = _mm256_set1_ps(r->ray.tmin);
+    stack_entry stack[STACK_SIZE];
+    int sp = 0;
+    stack[sp++] = (stack_entry){w->root, w->root_aux, -INFINITY};
+    while (sp > 0) {
+        stack_entry e = stack[--sp];
+        if (e.tnear > best->t)
+            continue;
+        /* descend through inner nodes, nearest child first */
+        while (!(e.ref & ISECT_CHILD_LEAF)) {
+            const isect_node8 *n = &w->nodes[e.ref];
+            __m256 tn;
+            unsigned mask = node_test(n, &q, tmin, _mm256_set1_ps(best->t), &tn);
+            if (mask == 0)
+                goto next;
+            float tns[8];
+            _mm256_storeu_ps(tns, tn);
+            int i = __builtin_ctz(mask);
+            mask &= mask - 1;
+            if (mask == 0) { /* one child: no stack traffic */
+                e = (stack_entry){n->child[i], n->aux[i], tns[i]};
+                continue;
+            }
+            /* several: push all, sorted so that the nearest ends on top */
+            int base = sp;
+            stack[sp++] = (stack_entry){n->child[i], n->aux[i], tns[i]};
+            for (; mask; mask &= mask - 1) {
+                i = __builtin_ctz(mask);
+                stack_entry c = {n->child[i], n->aux[i], tns[i]};
+                int j = sp++;
+                while (j > base && stack[j - 1].tnear < c.tnear) {
+                    stack[j] = stack[j - 1];
+                    j--;
+                }
+                stack[j] = c;
+            }
+            e = stack[--sp];
+        }
+        leaf_intersect(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, &q, best);
+    next:;
+    }
+}
+
+static bool simd_occluded(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r)
+{
+    if (w->root == ISECT_CHILD_EMPTY)
+        return false;
+    simd_ray q;
+    simd_ray_init(r, &q);
+    const __m256 tmin = _mm256_set1_ps(r->ray.tmin), tmax = _mm256_set1_ps(r->ray.tmax);
+    stack_entry stack[STACK_SIZE];
+    int sp = 0;
+    stack[sp++] = (stack_entry){w->root, w->root_aux, -INFINITY};
+    while (sp > 0) {
+        stack_entry e = stack[--sp];
+        while (!(e.ref & ISECT_CHILD_LEAF)) {
+            const isect_node8 *n = &w->nodes[e.ref];
+            __m256 tn;
+            unsigned mask = node_test(n, &q, tmin, tmax, &tn);
+            if (mask == 0)
+                goto next;
+            int i = __builtin_ctz(mask);
+            e = (stack_entry){n->child[i], n->aux[i], 0.0f};
+            for (mask &= mask - 1; mask; mask &= mask - 1) {
+                i = __builtin_ctz(mask);
+                stack[sp++] = (stack_entry){n->child[i], n->aux[i], 0.0f};
+            }
+        }
+        if (leaf_occluded(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, &q))
+            return true;
+    next:;
+    }
+    return false;
+}
+
+const isect_wide_kernel WIDE_KERNEL_SYMBOL = {WIDE_KERNEL_NAME, simd_intersect, simd_occluded};
