@@ -261,8 +261,10 @@ ISECT_API isect_status isect_scene_get_stats(const isect_scene *scene, isect_sce
 
 /*
  * Rays that can never hit: any NaN component, an infinite origin or
- * direction, a zero direction, or tmin > tmax.  For those the queries report
- * a miss (not occluded) and return ISECT_OK.
+ * direction, a zero direction, tmin > tmax, tmin = +inf or tmax = -inf.  For
+ * those the queries report a miss (not occluded) and return ISECT_OK.  A hit
+ * always has a finite t: one whose t is beyond the float range (e.g. along a
+ * denormal direction, where t = distance / |dir| overflows) is not a hit.
  *
  * Closest hit: the hit with the smallest t in [tmin, tmax].  When several
  * primitives are hit at exactly the same t, the one with the smallest

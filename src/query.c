@@ -25,7 +25,7 @@ static void intersect_one(const isect_scene *s, const isect_ray *ray, isect_hit 
     isect__set_miss(hit);
     if (!isect__prepare_ray(ray, &r))
         return;
-    hit->t = ray->tmax;
+    hit->t = r.ray.tmax; /* the prepared (finite) end of the segment */
     if (s->options.accel == ISECT_ACCEL_SCAN)
         isect__scan_intersect(s, &r, hit);
     else

@@ -16,6 +16,8 @@
  */
 #include "internal.h"
 
+#include <float.h>
+
 bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *p)
 {
     const float *o = ray->org, *d = ray->dir;
@@ -28,7 +30,15 @@ bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *p)
     int kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
     if (d[kz] == 0.0f)
         return false; /* zero direction */
+    /* A hit always has a finite t.  Clamping the interval to the finite
+     * floats makes every test (triangle, sphere, user, any kernel) reject a
+     * t that overflowed to infinity (a denormal direction, a far hit); an
+     * interval holding no finite float can never hit. */
+    if (ray->tmin == INFINITY || ray->tmax == -INFINITY)
+        return false;
     p->ray = *ray;
+    p->ray.tmin = fmaxf(ray->tmin, -FLT_MAX);
+    p->ray.tmax = fminf(ray->tmax, FLT_MAX);
     p->kz = kz;
     p->kx = kz == 2 ? 0 : kz + 1;
     p->ky = p->kx == 2 ? 0 : p->kx + 1;
