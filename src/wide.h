@@ -53,7 +53,28 @@ typedef struct isect_wide_bvh {
     uint32_t root;       /* a child reference: the root may be a leaf */
     uint32_t root_aux;
     float root_lo[3], root_hi[3];
+    size_t max_depth;
 } isect_wide_bvh;
+
+/* What the collapse needs to know of a binary BVH (bvh_build.c's tree,
+ * seen through callbacks so the two layouts stay independent).  A leaf
+ * holds the primitives first .. first + count - 1 of the tree's primitive
+ * order; prim() tells which geometry primitive one of them is. */
+typedef struct isect_bvh2_view {
+    const void *ctx;
+    size_t node_count; /* node ids are < node_count; 0 = empty tree */
+    uint32_t root;
+    bool (*is_leaf)(const void *ctx, uint32_t node);
+    void (*children)(const void *ctx, uint32_t node, uint32_t *left, uint32_t *right);
+    void (*bounds)(const void *ctx, uint32_t node, float lo[3], float hi[3]);
+    void (*leaf_prims)(const void *ctx, uint32_t node, uint32_t *first, uint32_t *count);
+    void (*prim)(const void *ctx, uint32_t index, uint32_t *geom_id, uint32_t *prim_id);
+} isect_bvh2_view;
+
+/* Collapse the binary tree seen through v into *w (allocated with the
+ * scene's allocator).  On failure *w is empty and the status says why. */
+isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w);
+void isect__wide_release(const isect_scene *s, isect_wide_bvh *w);
 
 /* The kernels.  Each finds the same hit as the scan (same t bits, ids). */
 typedef struct isect_wide_kernel {
