@@ -92,10 +92,15 @@ static int next_line(line_reader *r, obj_state *s, char **out)
         memmove(r->buf, start, r->len - r->pos);
         r->len -= r->pos;
         r->pos = 0;
-        if (r->cap - r->len < OBJ_CHUNK / 2) {
+        /* ramp up to OBJ_CHUNK (small files stay small); keep at least
+         * half the buffer free for a long line */
+        size_t target = r->cap < OBJ_CHUNK ? 2 * r->cap : r->cap;
+        if (r->len > target / 2)
+            target = r->len > SIZE_MAX / 2 - 1 ? SIZE_MAX : 2 * r->len + 2;
+        if (target != r->cap) {
             size_t cap = r->cap;
             void *b = r->buf;
-            if (!mesh_grow(&b, &cap, r->cap + OBJ_CHUNK, 1)) {
+            if (!mesh_grow(&b, &cap, target, 1)) {
                 s->line++;
                 fail(s, "out of memory (line too long?)");
                 return -1;
@@ -256,7 +261,7 @@ bool mesh_load_obj(const char *path, tool_mesh *mesh, char *err, size_t err_size
         return false;
     }
     gzbuffer(r.f, 1 << 18);
-    r.cap = OBJ_CHUNK;
+    r.cap = (size_t)1 << 16;
     r.buf = malloc(r.cap);
     if (!r.buf) {
         mesh_error(err, err_size, "%s: out of memory", path);

@@ -91,7 +91,7 @@ static bool read_all(ply_state *s)
     s->buf = NULL;
     s->len = 0;
     for (;;) {
-        if (!mesh_grow((void **)&s->buf, &cap, s->len + ((size_t)1 << 20) + 1, 1)) {
+        if (!mesh_grow((void **)&s->buf, &cap, s->len + ((size_t)1 << 16) + 1, 1)) {
             mesh_error(s->err, s->err_size, "%s: out of memory reading the file", s->path);
             gzclose(f);
             return false;
@@ -185,7 +185,7 @@ static bool parse_count(const char *t, uint64_t *out)
     for (; *t; t++) {
         if (*t < '0' || *t > '9')
             return false;
-        if (v > (UINT64_MAX - 9) / 10)
+        if (v > (UINT64_MAX - (uint64_t)(*t - '0')) / 10)
             return false;
         v = v * 10 + (uint64_t)(*t - '0');
     }
@@ -377,9 +377,10 @@ static bool ascii_token(ply_state *s, const char **tok)
             s->line++;
         p++;
     }
-    if (p >= end)
-        return fail_line(s, s->line, "unexpected end of file in element '%.40s' (record %llu)",
-                         s->elem_name, (unsigned long long)s->record);
+    if (p >= end) /* name the last line, not the empty one after its newline */
+        return fail_line(s, s->line - (s->len > 0 && s->buf[s->len - 1] == '\n' ? 1 : 0),
+                         "unexpected end of file in element '%.40s' (record %llu)", s->elem_name,
+                         (unsigned long long)s->record);
     *tok = p;
     while (p < end && !is_ws(*p) && *p != '\0')
         p++;
@@ -673,11 +674,6 @@ bool mesh_load_ply(const char *path, tool_mesh *mesh, char *err, size_t err_size
             goto done;
         }
     }
-    if (ve->count > UINT32_MAX) {
-        fail_line(&s, ve->line, "too many vertices (%llu; at most 2^32-1)",
-                  (unsigned long long)ve->count);
-        goto done;
-    }
     if (fe) {
         list = find_prop(fe, "vertex_indices");
         if (list < 0)
@@ -711,6 +707,11 @@ bool mesh_load_ply(const char *path, tool_mesh *mesh, char *err, size_t err_size
             goto done;
         }
         need += e->count * rec;
+    }
+    if (ve->count > UINT32_MAX) {
+        fail_line(&s, ve->line, "too many vertices (%llu; at most 2^32-1)",
+                  (unsigned long long)ve->count);
+        goto done;
     }
     if (ve->count && !(o.v = malloc((size_t)ve->count * 3 * sizeof(float)))) {
         fail_line(&s, ve->line, "out of memory for %llu vertices", (unsigned long long)ve->count);
