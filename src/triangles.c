@@ -82,6 +82,45 @@ isect_status isect_scene_add_triangles(isect_scene *s, const float *vertices, si
     return ISECT_OK;
 }
 
+/* Is x*y == z*w exactly?  fma gives the rounding error of each product, and
+ * a product is the unique pair (rounded, error) of a round-to-nearest
+ * expansion, so equal pairs mean equal products. */
+static bool exact_products_equal(double x, double y, double z, double w)
+{
+    double p = x * y, q = z * w;
+    if (p != q)
+        return false;
+    return fma(x, y, -p) == fma(z, w, -q);
+}
+
+/* (b - a) x (c - a) == 0 exactly: the corners are collinear.  The
+ * differences of floats are exact in double (short of exponent gaps beyond
+ * 29 bits, where this degrades to a near-zero test); the cross product is
+ * first evaluated plainly and only the candidates that could be zero go to
+ * the exact comparison. */
+static bool zero_area(const float *a, const float *b, const float *c)
+{
+    double e1[3], e2[3];
+    for (int i = 0; i < 3; i++) {
+        e1[i] = (double)b[i] - a[i];
+        e2[i] = (double)c[i] - a[i];
+    }
+    for (int i = 0; i < 3; i++) {
+        int j = (i + 1) % 3, k = (i + 2) % 3;
+        double x = e1[j] * e2[k], y = e1[k] * e2[j];
+        /* |fl(x - y) - (exact)| <= 3 ulps of max(|x|, |y|): a bigger
+         * difference proves a nonzero component */
+        if (fabs(x - y) > 0x1p-50 * fmax(fabs(x), fabs(y)))
+            return false;
+    }
+    for (int i = 0; i < 3; i++) {
+        int j = (i + 1) % 3, k = (i + 2) % 3;
+        if (!exact_products_equal(e1[j], e2[k], e1[k], e2[j]))
+            return false;
+    }
+    return true;
+}
+
 bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3])
 {
     const uint32_t *ix = isect__triangle(g, prim);
@@ -98,6 +137,11 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
         if (x[0] == y[0] && x[1] == y[1] && x[2] == y[2])
             return false;
     }
+    /* three distinct collinear corners: zero area too, but the rounding of
+     * the ray-space shear makes U + V + W nonzero for most rays, so the
+     * watertight test would hit it; it is excluded here instead */
+    if (zero_area(p[0], p[1], p[2]))
+        return false;
     for (int i = 0; i < 3; i++) {
         lo[i] = fminf(p[0][i], fminf(p[1][i], p[2][i]));
         hi[i] = fmaxf(p[0][i], fmaxf(p[1][i], p[2][i]));
