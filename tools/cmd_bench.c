@@ -1,0 +1,501 @@
+/*
+ * cmd_bench.c — `isect bench [SCENES...]`: for each scene, the standard ray
+ * sets of PROTOCOL.md §4 made in memory (primary rays; shadow and diffuse
+ * rays from isect's primary hits), the build time, the BVH's bytes per
+ * triangle, and the median Mrays/s of each set at each thread count.  With
+ * --vs-embree, Embree 3 runs in the same process on the same rays right
+ * after isect (same chunking, same threads), the ratio isect/Embree is
+ * printed, and the hits are compared by the rules of PROTOCOL.md §5.
+ */
+#include "commands.h"
+#include "default_scene.h"
+#include "mesh.h"
+#include "raygen.h"
+
+#include <isect.h>
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *bench_usage =
+    "usage: isect bench [SCENES...] [options]\n"
+    "  SCENES                OBJ/PLY meshes (default: the built-in scene, as triangles)\n"
+    "  --size WxH            primary rays per image (default 1024x1024)\n"
+    "  --threads LIST        comma-separated thread counts (default 1,<cores>)\n"
+    "  --repeat K            timed passes per set, after one warm-up (default 5)\n"
+    "  --camera ex,ey,ez,tx,ty,tz,ux,uy,uz,fovy   one camera for every scene\n"
+    "  --camera-file FILE    cameras.txt-style file (line naming each scene's file);\n"
+    "                        default: PROTOCOL.md §4's rule\n"
+    "  --seed S              diffuse-ray seed (default 1)\n"
+    "  --quality fast|default|high   isect BVH build quality (default: default)\n"
+    "  --vs-embree           also run Embree 3 in process (rtcIntersect1/rtcOccluded1),\n"
+    "                        print isect/Embree and the hit disagreements (PROTOCOL.md §5)\n"
+    "  --ref DIR             check against `embree-peer gen` output in DIR: make shadow and\n"
+    "                        diffuse rays from DIR/primary.hits, require every generated ray\n"
+    "                        to equal DIR/*.rays bit for bit, compare hits with DIR/*.hits\n"
+    "  --csv FILE            one row per (scene, set, threads)\n";
+
+#define MAX_THREAD_COUNTS 16
+
+/* ---- PROTOCOL.md §5 comparison ------------------------------------------ */
+
+typedef struct cmp_stats {
+    size_t n, hitmiss, prim, prim_far, t_out, invalid, disagree;
+} cmp_stats;
+
+static cmp_stats compare_hits(const tool_hit16 *ref, const tool_hit16 *test, size_t n)
+{
+    const double t_tol = 1e-4;
+    cmp_stats s = {0};
+    s.n = n;
+    for (size_t i = 0; i < n; i++) {
+        const tool_hit16 a = ref[i], b = test[i];
+        if (isnan(a.t) || a.t < 0 || isnan(b.t) || b.t < 0) {
+            s.invalid++;
+            continue;
+        }
+        const int ha = a.t != INFINITY, hb = b.t != INFINITY;
+        if (ha != hb) {
+            s.hitmiss++;
+            continue;
+        }
+        if (!ha)
+            continue;
+        const double den = fmax(fabs(a.t), fabs(b.t));
+        const double rel = den > 0 ? fabs((double)a.t - (double)b.t) / den : 0.0;
+        if (a.prim != b.prim) {
+            s.prim++;
+            s.prim_far += rel > t_tol;
+        } else {
+            s.t_out += rel > t_tol;
+        }
+    }
+    s.disagree = s.hitmiss + s.prim_far + s.t_out + s.invalid;
+    return s;
+}
+
+/* ---- helpers ------------------------------------------------------------ */
+
+static void *alloc64(size_t bytes)
+{
+    return aligned_alloc(64, (bytes + 63) / 64 * 64 + 64);
+}
+
+/* A whole binary file of `rec`-byte records; NULL (message printed) on error. */
+static void *read_records(const char *path, size_t rec, size_t *count)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        tool_error("bench", "cannot open '%s': %s", path, strerror(errno));
+        return NULL;
+    }
+    fseeko(f, 0, SEEK_END);
+    off_t size = ftello(f);
+    rewind(f);
+    void *data = size >= 0 && (size_t)size % rec == 0 ? alloc64((size_t)size) : NULL;
+    if (!data || fread(data, 1, (size_t)size, f) != (size_t)size) {
+        tool_error("bench", "cannot read '%s' (%lld bytes, records of %zu)", path,
+                   (long long)size, rec);
+        free(data);
+        fclose(f);
+        return NULL;
+    }
+    fclose(f);
+    *count = (size_t)size / rec;
+    return data;
+}
+
+static const char *base_name(const char *path)
+{
+    const char *s = strrchr(path, '/');
+    return s ? s + 1 : path;
+}
+
+typedef struct bench_opts {
+    int width, height;
+    unsigned threads[MAX_THREAD_COUNTS];
+    int nthreads;
+    long repeat;
+    const char *camera_arg, *camera_file, *ref_dir;
+    uint64_t seed;
+    isect_build_quality quality;
+    bool vs_embree;
+    FILE *csv;
+} bench_opts;
+
+typedef struct ray_set {
+    const char *name;
+    isect_ray *rays;
+    size_t n;
+    bool occluded;
+    tool_hit16 *ref; /* from --ref, or NULL */
+} ray_set;
+
+static double median_pass(bool embree, void *scene, const ray_set *s, tool_hit16 *hits,
+                          unsigned threads, long repeat, double *tt)
+{
+    for (long r = -1; r < repeat; r++) { /* r = -1: the untimed warm-up */
+        double t = embree ? tool_embree_pass(scene, s->rays, hits, s->n, s->occluded, threads)
+                          : tool_trace_pass(scene, s->rays, hits, s->n, s->occluded, threads);
+        if (r >= 0)
+            tt[r] = t;
+    }
+    return tool_median(tt, (size_t)repeat);
+}
+
+static int bench_scene(const char *path, const bench_opts *o)
+{
+    const char *cmd = "bench";
+    const char *name = path ? base_name(path) : "builtin";
+    char err[512];
+    int rc = TOOL_EXIT_FAIL;
+    tool_mesh mesh = {0};
+    isect_ray *primary = NULL, *shadow = NULL, *diffuse = NULL;
+    tool_hit16 *phits = NULL, *hits = NULL, *ehits = NULL, *ref[3] = {NULL, NULL, NULL};
+    double *tt = malloc((size_t)o->repeat * sizeof *tt);
+    isect_scene *scene = NULL;
+
+    if (path ? !mesh_load(path, &mesh, err, sizeof err) : !default_scene_mesh(&mesh)) {
+        tool_error(cmd, "%s", path ? err : "out of memory building the built-in scene");
+        goto done;
+    }
+    raygen_bounds b;
+    if (!raygen_bounds_of(&mesh, &b)) {
+        tool_error(cmd, "'%s': no triangles, or a degenerate bounding box", name);
+        goto done;
+    }
+    camera cam;
+    const char *cam_src = "PROTOCOL.md default rule";
+    if (o->camera_arg) {
+        camera_parse(o->camera_arg, &cam); /* checked by the caller */
+        cam_src = "--camera";
+    } else if (o->camera_file) {
+        if (!camera_from_file(o->camera_file, path ? path : "builtin", &cam, err, sizeof err)) {
+            tool_error(cmd, "%s", err);
+            goto done;
+        }
+        cam_src = o->camera_file;
+    } else if (path) {
+        cam = camera_default(b.lo, b.hi);
+    } else {
+        cam = default_scene_camera(b.lo, b.hi);
+        cam_src = "the built-in scene's camera";
+    }
+    camera_frame f;
+    if (!camera_make_frame(&cam, o->width, o->height, &f)) {
+        tool_error(cmd, "%s: degenerate camera", name);
+        goto done;
+    }
+    const size_t np = (size_t)o->width * (size_t)o->height;
+    primary = alloc64(np * sizeof *primary);
+    phits = alloc64(np * sizeof *phits);
+    hits = alloc64(np * sizeof *hits);
+    ehits = o->vs_embree ? alloc64(np * sizeof *ehits) : NULL;
+    if (!tt || !primary || !phits || !hits || (o->vs_embree && !ehits)) {
+        tool_error(cmd, "out of memory");
+        goto done;
+    }
+    raygen_primary(&f, primary);
+
+    printf("scene %s: %zu triangles, %zu vertices; %dx%d rays, camera: %s\n", name,
+           mesh.triangle_count, mesh.vertex_count, o->width, o->height, cam_src);
+    if (o->ref_dir) {
+        static const char *files[3] = {"primary", "shadow", "diffuse"};
+        for (int k = 0; k < 3; k++) {
+            char p[4096];
+            size_t cnt;
+            snprintf(p, sizeof p, "%s/%s.hits", o->ref_dir, files[k]);
+            if (!(ref[k] = read_records(p, sizeof(tool_hit16), &cnt)))
+                goto done;
+            if (k == 0 && cnt != np) {
+                tool_error(cmd, "'%s' has %zu records, expected %zu (--size?)", p, cnt, np);
+                goto done;
+            }
+        }
+    }
+
+    int nt = 0;
+    const unsigned *tl = o->threads;
+    printf("%-8s %-7s %9s %10s %7s %12s", "threads", "set", "rays", "build_ms", "B/tri",
+           "isect_Mray/s");
+    if (o->vs_embree)
+        printf(" %10s %12s %7s %10s", "emb_build", "embree_Mr/s", "ratio", "disagree");
+    printf("\n");
+    size_t ns = 0;
+    for (int ti = 0; ti < o->nthreads; ti++, nt++) {
+        const unsigned T = tl[ti];
+        /* ---- isect build with T threads ---- */
+        isect_scene_release(scene);
+        scene = NULL;
+        isect_build_options bo;
+        isect_build_options_init(&bo);
+        bo.threads = T;
+        bo.quality = o->quality;
+        isect_status st = isect_scene_create(&scene);
+        if (st == ISECT_OK)
+            st = isect_scene_add_triangles(scene, mesh.vertices, mesh.vertex_count, 0, mesh.indices,
+                                           mesh.triangle_count, ISECT_BUFFER_SHARED, NULL);
+        const double b0 = tool_now();
+        if (st == ISECT_OK)
+            st = isect_scene_commit(scene, &bo);
+        const double build_ms = (tool_now() - b0) * 1e3;
+        if (st != ISECT_OK) {
+            tool_error(cmd, "%s", isect_last_error());
+            goto done;
+        }
+        isect_scene_stats stats;
+        isect_scene_get_stats(scene, &stats);
+        const double bpt = (double)stats.accel_bytes / (double)mesh.triangle_count;
+
+        if (ti == 0) { /* the secondary sets, from isect's (or the reference's) primary hits */
+            tool_trace_pass(scene, primary, phits, np, false, T);
+            const tool_hit16 *src = ref[0] ? ref[0] : phits;
+            size_t nh = 0;
+            for (size_t i = 0; i < np; i++)
+                nh += src[i].t != INFINITY;
+            shadow = alloc64((nh ? nh : 1) * sizeof *shadow);
+            diffuse = alloc64((nh ? nh : 1) * sizeof *diffuse);
+            if (!shadow || !diffuse) {
+                tool_error(cmd, "out of memory");
+                goto done;
+            }
+            ns = raygen_secondary(&mesh, &b, &f, primary, src, np, o->seed, shadow, diffuse);
+            if (o->ref_dir) {
+                static const char *files[3] = {"primary", "shadow", "diffuse"};
+                const isect_ray *mine[3] = {primary, shadow, diffuse};
+                const size_t cnt[3] = {np, ns, ns};
+                bool all = true;
+                for (int k = 0; k < 3; k++) {
+                    char p[4096];
+                    size_t rn = 0;
+                    snprintf(p, sizeof p, "%s/%s.rays", o->ref_dir, files[k]);
+                    isect_ray *rr = read_records(p, sizeof(isect_ray), &rn);
+                    if (!rr)
+                        goto done;
+                    size_t diff = 0, first = (size_t)-1;
+                    if (rn == cnt[k])
+                        for (size_t i = 0; i < rn; i++)
+                            if (memcmp(&rr[i], &mine[k][i], sizeof rr[i]) != 0) {
+                                if (!diff)
+                                    first = i;
+                                diff++;
+                            }
+                    free(rr);
+                    printf("ref %s.rays: %zu rays (generated %zu), %zu differ%s", files[k], rn,
+                           cnt[k], diff, rn == cnt[k] && !diff ? ": bit-identical\n" : "");
+                    if (diff)
+                        printf(" (first: ray %zu)\n", first);
+                    else if (rn != cnt[k])
+                        printf(": COUNT MISMATCH\n");
+                    all = all && rn == cnt[k] && !diff;
+                }
+                if (!all) {
+                    tool_error(cmd, "the generated rays differ from %s", o->ref_dir);
+                    goto done;
+                }
+            }
+        }
+        ray_set sets[3] = {{"primary", primary, np, false, ref[0]},
+                           {"shadow", shadow, ns, true, ref[1]},
+                           {"diffuse", diffuse, ns, false, ref[2]}};
+
+        tool_embree *emb = NULL;
+        double emb_build_ms = 0;
+        if (o->vs_embree && !(emb = tool_embree_create(&mesh, T, &emb_build_ms, err, sizeof err))) {
+            tool_error(cmd, "%s", err);
+            goto done;
+        }
+        for (int k = 0; k < 3; k++) {
+            const ray_set *s = &sets[k];
+            if (s->n == 0)
+                continue;
+            const double ti_s = median_pass(false, scene, s, hits, T, o->repeat, tt);
+            const double mi = s->n / ti_s * 1e-6;
+            printf("%-8u %-7s %9zu %10.2f %7.1f %12.3f", T, s->name, s->n, build_ms, bpt, mi);
+            double me = 0, ratio = 0;
+            cmp_stats cs = {0};
+            if (emb) {
+                const double te = median_pass(true, emb, s, ehits, T, o->repeat, tt);
+                me = s->n / te * 1e-6;
+                ratio = mi / me;
+                cs = compare_hits(ehits, hits, s->n);
+                printf(" %10.2f %12.3f %7.3f %10.2e", emb_build_ms, me, ratio,
+                       (double)cs.disagree / (double)s->n);
+            }
+            printf("\n");
+            cmp_stats rs = {0};
+            if (s->ref) {
+                rs = compare_hits(s->ref, hits, s->n);
+                printf("         vs %s/%s.hits: disagree %zu (%.2e) [hit/miss %zu, far prim %zu, "
+                       "t %zu, invalid %zu; prim ties %zu]\n",
+                       o->ref_dir, s->name, rs.disagree, (double)rs.disagree / (double)s->n,
+                       rs.hitmiss, rs.prim_far, rs.t_out, rs.invalid, rs.prim - rs.prim_far);
+            }
+            printf("bench scene=%s set=%s threads=%u rays=%zu build_ms=%.3f bytes_per_tri=%.2f "
+                   "mrays_per_s=%.4f",
+                   name, s->name, T, s->n, build_ms, bpt, mi);
+            if (emb)
+                printf(" embree_build_ms=%.3f embree_mrays_per_s=%.4f ratio=%.4f disagree=%zu "
+                       "disagree_frac=%.3g hitmiss=%zu prim_far=%zu t_out=%zu",
+                       emb_build_ms, me, ratio, cs.disagree, (double)cs.disagree / (double)s->n,
+                       cs.hitmiss, cs.prim_far, cs.t_out);
+            printf("\n");
+            if (o->csv) {
+                fprintf(o->csv, "%s,%zu,%s,%u,%zu,%.3f,%.2f,%.4f,", name, mesh.triangle_count,
+                        s->name, T, s->n, build_ms, bpt, mi);
+                if (emb)
+                    fprintf(o->csv, "%.3f,%.4f,%.4f,%.6g\n", emb_build_ms, me, ratio,
+                            (double)cs.disagree / (double)s->n);
+                else
+                    fprintf(o->csv, ",,,\n");
+            }
+        }
+        tool_embree_release(emb);
+    }
+    rc = TOOL_EXIT_OK;
+done:
+    isect_scene_release(scene);
+    mesh_free(&mesh);
+    free(tt);
+    free(primary);
+    free(shadow);
+    free(diffuse);
+    free(phits);
+    free(hits);
+    free(ehits);
+    for (int k = 0; k < 3; k++)
+        free(ref[k]);
+    return rc;
+}
+
+int cmd_bench(int argc, char **argv)
+{
+    const char *cmd = "bench", *v, *csv_path = NULL;
+    bench_opts o;
+    memset(&o, 0, sizeof o);
+    o.width = o.height = 1024;
+    o.repeat = 5;
+    o.seed = 1;
+    o.quality = ISECT_BUILD_DEFAULT;
+    const char **scenes = calloc((size_t)argc + 1, sizeof *scenes);
+    int nscenes = 0;
+    if (!scenes)
+        return TOOL_EXIT_FAIL;
+#define NEED_VALUE()                                                                               \
+    do {                                                                                           \
+        if (!(v = tool_opt_value(cmd, argc, argv, &i))) {                                          \
+            free(scenes);                                                                          \
+            return TOOL_EXIT_USAGE;                                                                \
+        }                                                                                          \
+    } while (0)
+#define BAD(...)                                                                                   \
+    do {                                                                                           \
+        tool_error(cmd, __VA_ARGS__);                                                              \
+        free(scenes);                                                                              \
+        return TOOL_EXIT_USAGE;                                                                    \
+    } while (0)
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (tool_is_help(a)) {
+            fputs(bench_usage, stdout);
+            free(scenes);
+            return TOOL_EXIT_OK;
+        } else if (!strcmp(a, "--size")) {
+            NEED_VALUE();
+            if (!tool_parse_size(v, &o.width, &o.height))
+                BAD("--size: expected WxH with 1 <= W,H <= 16384, got '%s'", v);
+        } else if (!strcmp(a, "--threads")) {
+            NEED_VALUE();
+            char buf[256];
+            snprintf(buf, sizeof buf, "%s", v);
+            o.nthreads = 0;
+            for (char *save = NULL, *tok = strtok_r(buf, ",", &save); tok;
+                 tok = strtok_r(NULL, ",", &save)) {
+                long t;
+                if (o.nthreads == MAX_THREAD_COUNTS || !tool_parse_long(tok, 1, 1024, &t))
+                    BAD("--threads: expected a list like 1,2 (at most %d counts in [1, 1024]), "
+                        "got '%s'", MAX_THREAD_COUNTS, v);
+                o.threads[o.nthreads++] = (unsigned)t;
+            }
+            if (o.nthreads == 0)
+                BAD("--threads: empty list");
+        } else if (!strcmp(a, "--repeat")) {
+            NEED_VALUE();
+            if (!tool_parse_long(v, 1, 1000, &o.repeat))
+                BAD("--repeat: expected an integer in [1, 1000], got '%s'", v);
+        } else if (!strcmp(a, "--seed")) {
+            NEED_VALUE();
+            long s;
+            if (!tool_parse_long(v, 0, 0x7FFFFFFFL, &s))
+                BAD("--seed: expected an integer in [0, 2^31), got '%s'", v);
+            o.seed = (uint64_t)s;
+        } else if (!strcmp(a, "--camera")) {
+            NEED_VALUE();
+            camera c;
+            if (!camera_parse(v, &c))
+                BAD("--camera: expected ex,ey,ez,tx,ty,tz,ux,uy,uz,fovy, got '%s'", v);
+            o.camera_arg = v;
+        } else if (!strcmp(a, "--camera-file")) {
+            NEED_VALUE();
+            o.camera_file = v;
+        } else if (!strcmp(a, "--ref")) {
+            NEED_VALUE();
+            o.ref_dir = v;
+        } else if (!strcmp(a, "--quality")) {
+            NEED_VALUE();
+            if (!strcmp(v, "fast"))
+                o.quality = ISECT_BUILD_FAST;
+            else if (!strcmp(v, "default"))
+                o.quality = ISECT_BUILD_DEFAULT;
+            else if (!strcmp(v, "high"))
+                o.quality = ISECT_BUILD_HIGH;
+            else
+                BAD("--quality: expected fast, default or high, got '%s'", v);
+        } else if (!strcmp(a, "--vs-embree")) {
+            o.vs_embree = true;
+        } else if (!strcmp(a, "--csv")) {
+            NEED_VALUE();
+            csv_path = v;
+        } else if (a[0] == '-' && a[1]) {
+            BAD("unknown option '%s' (see isect bench --help)", a);
+        } else {
+            scenes[nscenes++] = a;
+        }
+    }
+    if (o.vs_embree && !tool_embree_available())
+        BAD("--vs-embree: this isect was built without Embree 3 (install libembree-dev, "
+            "reconfigure and rebuild)");
+    if (o.ref_dir && nscenes > 1)
+        BAD("--ref DIR goes with exactly one scene");
+    if (o.nthreads == 0) {
+        o.threads[o.nthreads++] = 1;
+        if (tool_cpu_count() > 1)
+            o.threads[o.nthreads++] = tool_cpu_count();
+    }
+    if (csv_path) {
+        if (!(o.csv = fopen(csv_path, "w"))) {
+            tool_error(cmd, "cannot create '%s': %s", csv_path, strerror(errno));
+            free(scenes);
+            return TOOL_EXIT_FAIL;
+        }
+        fprintf(o.csv, "scene,triangles,set,threads,rays,isect_build_ms,isect_bytes_per_tri,"
+                       "isect_mrays_per_s,embree_build_ms,embree_mrays_per_s,ratio,"
+                       "disagree_frac\n");
+    }
+    int rc = TOOL_EXIT_OK;
+    if (nscenes == 0)
+        rc = bench_scene(NULL, &o);
+    for (int s = 0; s < nscenes && rc == TOOL_EXIT_OK; s++)
+        rc = bench_scene(scenes[s], &o);
+    if (o.csv && fclose(o.csv) != 0) {
+        tool_error(cmd, "cannot write '%s'", csv_path);
+        rc = TOOL_EXIT_FAIL;
+    }
+    free(scenes);
+    return rc;
+#undef NEED_VALUE
+#undef BAD
+}
