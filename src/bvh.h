@@ -1,0 +1,71 @@
+/*
+ * bvh.h — the binary BVH: node and leaf layout, limits, and the internal
+ * validator.  Built by bvh_build.c (binned SAH, Wald 2007), traversed by
+ * bvh_traverse.c (ordered, conservative slab test after Ize 2013).
+ *
+ * Layout (see docs/architecture.md, "BVH"):
+ *   nodes:  32 bytes each.  The two children of an interior node are
+ *           adjacent (index, index + 1) and the pair starts at an even
+ *           index, so with the 64-byte aligned array both child boxes tested
+ *           at one step share one cache line.  Node 0 is the root, node 1 is
+ *           padding.
+ *   prims:  48 bytes per primitive reference, in leaf order, each leaf a
+ *           contiguous run: a copy of the triangle's three corners (or the
+ *           sphere's x, y, z, r) plus geom_id, prim_id and kind, so leaf tests
+ *           never chase index buffers.
+ *
+ * The tree is a plain binary tree whose leaves are contiguous runs of
+ * primitives; a later wide-BVH pass can collapse it into 4/8-wide nodes.
+ */
+#ifndef ISECT_BVH_H
+#define ISECT_BVH_H
+
+#include "internal.h"
+
+/* Levels of the deepest tree the builder makes (the root is level 1).  The
+ * builder uses SAH splits only up to level ISECT_BVH_SAH_LEVELS; deeper
+ * nodes are split at the object median, which halves the primitive count,
+ * so a node at level 33 with at most 2^31 primitives has leaves at level
+ * <= 33 + 31 = 64.  The traversal stack needs at most MAX_DEPTH - 1 slots. */
+#define ISECT_BVH_MAX_DEPTH 64
+#define ISECT_BVH_SAH_LEVELS 32
+
+/* max_leaf_size: 0 picks the default; above the cap is an invalid argument. */
+#define ISECT_BVH_DEFAULT_LEAF 4
+#define ISECT_BVH_MAX_LEAF 64
+
+typedef struct isect_bvh_node {
+    float lo[3];
+    uint32_t index; /* interior: first child (the other is index + 1); leaf: first prim */
+    float hi[3];
+    uint32_t count; /* 0: interior; otherwise the leaf's primitive count */
+} isect_bvh_node;
+
+typedef struct isect_bvh_prim {
+    float v[9];       /* triangle: v0, v1, v2; sphere: x, y, z, r; user: unused */
+    uint32_t geom_id;
+    uint32_t prim_id;
+    uint32_t kind;    /* isect_geom_kind */
+} isect_bvh_prim;
+
+_Static_assert(sizeof(isect_bvh_node) == 32, "BVH node must be 32 bytes");
+_Static_assert(sizeof(isect_bvh_prim) == 48, "BVH leaf primitive must be 48 bytes");
+
+struct isect_bvh {
+    isect_bvh_node *nodes; /* node_count entries (0 for an empty scene) */
+    size_t node_count;
+    isect_bvh_prim *prims; /* prim_count entries, leaf order */
+    size_t prim_count;
+    unsigned max_leaf;     /* the leaf size bound the tree was built with */
+    unsigned depth;        /* levels (1 = the root is a leaf; 0 = empty) */
+};
+
+/* Check the tree of a committed BVH scene: every valid primitive referenced
+ * exactly once (and no invalid one), leaf copies equal to the geometry's
+ * data, every child box inside its parent's, every primitive's bounds
+ * inside its leaf's box, leaf sizes and depth within their bounds, and the
+ * counts in the stats.  ISECT_OK, or ISECT_ERROR_INVALID_OPERATION with the
+ * first problem described in msg (msg may be NULL). */
+isect_status isect__bvh_validate(const isect_scene *s, char *msg, size_t msg_size);
+
+#endif /* ISECT_BVH_H */
