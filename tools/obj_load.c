@@ -30,6 +30,7 @@ typedef struct line_reader {
     char *buf;
     size_t cap, len, pos;
     bool eof;
+    bool has_nul; /* some chunk held a NUL byte: check every line */
 } line_reader;
 
 /* a forward reference that raised the largest positive index seen so far */
@@ -79,7 +80,7 @@ static int next_line(line_reader *r, obj_state *s, char **out)
             *end = '\0';
             r->pos = (size_t)(end - r->buf) + (nl ? 1 : 0);
             s->line++;
-            if (memchr(start, '\0', (size_t)(end - start))) {
+            if (r->has_nul && memchr(start, '\0', (size_t)(end - start))) {
                 fail(s, "NUL byte in the text (binary data, not an OBJ file?)");
                 return -1;
             }
@@ -121,6 +122,8 @@ static int next_line(line_reader *r, obj_state *s, char **out)
         }
         if (n == 0)
             r->eof = true;
+        else if (memchr(r->buf + r->len, '\0', (size_t)n))
+            r->has_nul = true;
         r->len += (size_t)n;
     }
 }
@@ -129,7 +132,7 @@ static bool parse_vertex(obj_state *s, const char *p)
 {
     if (s->nv == UINT32_MAX)
         return fail(s, "too many vertices (more than 2^32-1)");
-    if (!mesh_grow((void **)&s->v, &s->vcap, s->nv + 1, 3 * sizeof(float)))
+    if (s->nv == s->vcap && !mesh_grow((void **)&s->v, &s->vcap, s->nv + 1, 3 * sizeof(float)))
         return fail(s, "out of memory for vertices");
     float *out = s->v + 3 * s->nv;
     for (int k = 0; k < 3; k++) {
@@ -226,7 +229,7 @@ static bool parse_face(obj_state *s, const char *p)
             }
             v = (uint32_t)(idx - 1);
         }
-        if (!mesh_grow((void **)&s->poly, &s->pcap, n + 1, sizeof *s->poly))
+        if (n == s->pcap && !mesh_grow((void **)&s->poly, &s->pcap, n + 1, sizeof *s->poly))
             return fail(s, "out of memory");
         s->poly[n++] = v;
     }
@@ -234,7 +237,7 @@ static bool parse_face(obj_state *s, const char *p)
         return fail(s, "face with fewer than 3 corners");
     size_t add = n - 2;
     if (s->nt > SIZE_MAX / 3 - add ||
-        !mesh_grow((void **)&s->tri, &s->tcap, s->nt + add, 3 * sizeof(uint32_t)))
+        (s->nt + add > s->tcap && !mesh_grow((void **)&s->tri, &s->tcap, s->nt + add, 3 * sizeof(uint32_t))))
         return fail(s, "out of memory for triangles");
     uint32_t *t = s->tri + 3 * s->nt;
     for (size_t j = 1; j + 1 < n; j++) {
