@@ -10,6 +10,8 @@
 
 static const isect_accel accels[2] = {ISECT_ACCEL_SCAN, ISECT_ACCEL_BVH};
 
+#define TEST_PI 3.14159265358979323846
+
 static isect_ray mkray(float ox, float oy, float oz, float dx, float dy, float dz, float tmin,
                        float tmax)
 {
@@ -412,7 +414,7 @@ static void test_uv_random(isect_accel accel)
         CHECK(h.ng[0] * r.dir[0] + h.ng[1] * r.dir[1] + h.ng[2] * r.dir[2] < 0);
         CHECK(h.u >= 0.0f && h.u < 1.0f);
         CHECK(h.v >= 0.0f && h.v <= 1.0f);
-        double phi = 2 * M_PI * h.u, th = M_PI * h.v;
+        double phi = 2 * TEST_PI * h.u, th = TEST_PI * h.v;
         CHECK_NEAR(cos(phi) * sin(th), h.ng[0], 2e-5);
         CHECK_NEAR(sin(phi) * sin(th), h.ng[1], 2e-5);
         CHECK_NEAR(cos(th), h.ng[2], 2e-5);
