@@ -553,20 +553,18 @@ typedef struct task_job {
     build_ctx *ctx;
 } task_job;
 
+/* Tasks allocate nothing (the scene's allocator need not be thread-safe):
+ * each arena was sized in the calling thread to the bound of a subtree of m
+ * primitives, 2 + 2 (m - 1) slots (at most m leaves, m - 1 interior nodes),
+ * and the bins live on the worker's stack (~21 KB). */
 static void task_range(void *p, size_t begin, size_t end)
 {
     build_ctx *ctx = ((task_job *)p)->ctx;
-    bin *bins = isect__alloc_array(ctx->alloc, 3 * MAX_BINS, sizeof *bins);
+    bin bins[3 * MAX_BINS];
     for (size_t i = begin; i < end; i++) {
         task *t = &ctx->tasks[i];
-        size_t m = t->end - t->begin;
-        if (!bins || !arena_init(&t->ar, ctx->alloc, m + m / 2 + 8)) {
-            t->ar.oom = true;
-            continue;
-        }
         build_rec(ctx, &t->ar, bins, 0, t->begin, t->end, &t->nb, &t->cb, t->level);
     }
-    isect__free(ctx->alloc, bins);
 }
 
 /* sort tasks by size, largest first, for the dynamic schedule (insertion
@@ -747,9 +745,14 @@ isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count
     if (ok) {
         sort_tasks(ctx.tasks, ctx.task_count);
         task_job job = {&ctx};
-        isect__parallel_for(ctx.task_count, 1, ctx.threads, task_range, &job);
-        for (size_t i = 0; i < ctx.task_count; i++)
-            ok &= !ctx.tasks[i].ar.oom && ctx.tasks[i].ar.nodes != NULL;
+        for (size_t i = 0; ok && i < ctx.task_count; i++) {
+            task *t = &ctx.tasks[i];
+            ok = arena_init(&t->ar, alloc, 2 * (t->end - t->begin));
+        }
+        if (ok)
+            isect__parallel_for(ctx.task_count, 1, ctx.threads, task_range, &job);
+        for (size_t i = 0; ok && i < ctx.task_count; i++)
+            ok = !ctx.tasks[i].ar.oom;
     }
 
     /* concatenate: the top nodes, then each task's nodes from its slot 2 on */
