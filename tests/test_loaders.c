@@ -993,7 +993,31 @@ static void test_shared(void)
                 CHECK_NEAR(hi[k], h, 1e-5 * fabs(h) + 1e-6);
             }
         }
-        if (s < 2) { /* the bunny (all vertices used) and the quads: bit for bit */
+        if (s == 0) {
+            /* not every bunny vertex is used (34,834 of 35,947, counted
+             * independently), but the used ones span the same box */
+            unsigned char *used = calloc(m.vertex_count + 1, 1);
+            size_t nused = 0;
+            float ulo[3] = {INFINITY, INFINITY, INFINITY}, uhi[3] = {-INFINITY, -INFINITY, -INFINITY};
+            for (size_t i = 0; used && i < 3 * m.triangle_count; i++) {
+                uint32_t v = m.indices[i];
+                if (v < m.vertex_count && !used[v]) {
+                    used[v] = 1;
+                    nused++;
+                    for (int k = 0; k < 3; k++) {
+                        ulo[k] = fminf(ulo[k], m.vertices[3 * v + k]);
+                        uhi[k] = fmaxf(uhi[k], m.vertices[3 * v + k]);
+                    }
+                }
+            }
+            CHECK(nused == 34834);
+            for (int k = 0; k < 3; k++) {
+                CHECK_FEQ(ulo[k], lo[k]);
+                CHECK_FEQ(uhi[k], hi[k]);
+            }
+            free(used);
+        }
+        if (s < 2) { /* the bunny and the quads: bit for bit */
             tool_mesh n;
             CHECK(naive_obj(path, &n));
             CHECK_MSG(same_mesh(&m, &n), "%s differs from a naive strtof reading", path);
@@ -1005,9 +1029,16 @@ static void test_shared(void)
 
 int main(void)
 {
-    snprintf(tmpdir, sizeof tmpdir, "%s/isect_loaders_XXXXXX",
-             getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp");
-    if (!mkdtemp(tmpdir)) {
+    /* thousands of small files: prefer memory (/dev/shm) to a busy disk */
+    const char *bases[3] = {getenv("TMPDIR"), "/dev/shm", "/tmp"};
+    bool made = false;
+    for (int i = 0; i < 3 && !made; i++) {
+        if (!bases[i] || access(bases[i], W_OK) != 0)
+            continue;
+        snprintf(tmpdir, sizeof tmpdir, "%s/isect_loaders_XXXXXX", bases[i]);
+        made = mkdtemp(tmpdir) != NULL;
+    }
+    if (!made) {
         perror("mkdtemp");
         return 1;
     }
