@@ -110,7 +110,7 @@ static void surface_of(render_ctx *c, const isect_ray *ray, const isect_hit *hit
     if (vdot(n, v3f(ray->dir[0], ray->dir[1], ray->dir[2])) > 0)
         n = vscale(n, -1.0f);
     s->n = n;
-    float a[3] = {0.75f, 0.75f, 0.75f};
+    float a[3] = {0.7f, 0.7f, 0.7f};
     if (c->job->albedo)
         c->job->albedo(c->job->albedo_user, hit, p, a);
     s->albedo = v3f(a[0], a[1], a[2]);
@@ -161,7 +161,7 @@ static vec3 shade_sample(render_ctx *c, isect_ray *ray, pcg32 *rng, uint64_t *nr
     case RENDER_DIFFUSE: {
         /* sun with hard shadows + a sky term (no ambient rays: noise free) */
         const float skyw = 0.5f + 0.5f * vdot(s.n, c->up);
-        vec3 l = vadd(direct_sun(c, &s, nrays), vscale(v3f(0.45f, 0.5f, 0.6f), 0.35f + 0.65f * skyw));
+        vec3 l = vadd(direct_sun(c, &s, nrays), vscale(v3f(0.30f, 0.34f, 0.42f), 0.3f + 0.7f * skyw));
         return vmul(s.albedo, l);
     }
     case RENDER_PATH:
@@ -273,11 +273,11 @@ bool render_image(const render_job *j, uint8_t *rgb, render_result *res, char *e
     if (j->sun[0] == 0 && j->sun[1] == 0 && j->sun[2] == 0) {
         /* default: high above, to the left of and behind the camera */
         const vec3 r = from_d(c.frame.R), f = from_d(c.frame.F);
-        c.sun = vnorm(vadd(vadd(vscale(c.up, 1.0f), vscale(r, -0.45f)), vscale(f, -0.35f)));
+        c.sun = vnorm(vadd(vadd(vscale(c.up, 1.0f), vscale(r, -0.7f)), vscale(f, -0.3f)));
     } else {
         c.sun = vnorm(v3f((float)j->sun[0], (float)j->sun[1], (float)j->sun[2]));
     }
-    c.sun_color = v3f(1.6f, 1.5f, 1.35f);
+    c.sun_color = v3f(1.15f, 1.08f, 0.98f);
     atomic_init(&c.rays, 0);
     atomic_init(&c.rows_done, 0);
     c.t0 = c.last_print = tool_now();
