@@ -744,6 +744,15 @@ static void test_ply_errors(void)
     snprintf(text, sizeof text, "%s0 0 0\n1 0 0\n0 1 0\n3 0 1\n", ply_head);
     p = write_text("p_short2.ply", text); /* caught by the size check */
     EXPECT_FAIL(p, ":7:", "claims 1 records");
+    snprintf(text, sizeof text, "%s0 0 0\n1 0 0\n0 1 0\n255 0 1 2\n", ply_head);
+    p = write_text("p_long.ply", text);
+    EXPECT_FAIL(p, ":13:", "claims 255 corners");
+    snprintf(text, sizeof text,
+             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+             "property float z\nelement face 1\nproperty list uint int vertex_indices\n"
+             "end_header\n0 0 0\n1 0 0\n0 1 0\n\n4000000000 0 1 2\n");
+    p = write_text("p_long2.ply", text);
+    EXPECT_FAIL(p, ":14:", "claims 4000000000 corners");
     snprintf(text, sizeof text, "%s0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n", ply_head);
     p = write_text("p_nan.ply", text);
     EXPECT_FAIL(p, ":11:", "non-finite");

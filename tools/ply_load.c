@@ -601,6 +601,11 @@ static bool read_faces(ply_state *s, const ply_elem *e, int list, ply_out *o)
             if (s->format != PF_ASCII &&
                 (uint64_t)count * ply_types[p->type].size > s->len - s->pos)
                 return bin_need(s, (size_t)-1);
+            if (s->format == PF_ASCII && (uint64_t)count > (s->len - s->pos + 1) / 2) {
+                snprintf(msg, sizeof msg, "face %llu claims %lld corners, more than the rest of "
+                         "the file holds", (unsigned long long)r, (long long)count);
+                return fail_here(s, at, msg);
+            }
             if ((uint64_t)count > SIZE_MAX / 4 ||
                 !mesh_grow((void **)&o->poly, &o->pcap, (size_t)count, sizeof *o->poly))
                 return fail_here(s, at, "out of memory for a face");
