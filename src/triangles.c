@@ -36,6 +36,11 @@ isect_status isect_scene_add_triangles(isect_scene *s, const float *vertices, si
     if (triangle_count > ISECT_MAX_PRIMITIVES)
         return isect__fail(ISECT_ERROR_OVERFLOW, "%s: %zu triangles exceed the limit of %u per scene",
                            fn, triangle_count, ISECT_MAX_PRIMITIVES);
+    /* the scene's own checks come before the index scan: adding to a
+     * committed scene is INVALID_OPERATION whatever the indices hold */
+    if (s->committed)
+        return isect__fail(ISECT_ERROR_INVALID_OPERATION,
+                           "%s: the scene is committed and can no longer change", fn);
     bool shared = flags & ISECT_BUFFER_SHARED;
     if (!shared) {
         /* copied data can be checked now, which names the culprit early */
