@@ -232,7 +232,10 @@ int cmd_trace(int argc, char **argv)
            tmed, n / (tmed * 1e3), tt[0], tt[repeat - 1]);
     if (out_path) {
         FILE *f = fopen(out_path, "wb");
-        if (!f || fwrite(hits, sizeof *hits, n, f) != n || fclose(f) != 0) {
+        bool ok = f && fwrite(hits, sizeof *hits, n, f) == n;
+        if (f && fclose(f) != 0)
+            ok = false;
+        if (!ok) {
             tool_error(cmd, "cannot write '%s': %s", out_path, strerror(errno));
             goto done;
         }
