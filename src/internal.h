@@ -194,7 +194,9 @@ typedef struct isect_prim_ref {
     uint32_t prim_id;
 } isect_prim_ref;
 
-struct isect_bvh; /* acceleration structure, owned by bvh*.c */
+struct isect_bvh;        /* binary BVH, owned by bvh*.c */
+struct isect_wide_bvh;   /* 8-wide BVH collapsed from it, owned by wide*.c */
+struct isect_wide_kernel;
 
 struct isect_scene {
     isect_allocator alloc;
@@ -206,6 +208,8 @@ struct isect_scene {
     isect_build_options options;
     isect_scene_stats stats;
     struct isect_bvh *bvh;
+    struct isect_wide_bvh *wide;             /* NULL: traverse the binary tree */
+    const struct isect_wide_kernel *kernel;  /* the wide tree's traversal kernel */
 };
 
 /* Append a zeroed geometry of `kind` with prim_count primitives to an

@@ -9,6 +9,7 @@
  * ids) -> isect__finish_hit (ng, sphere u, v).
  */
 #include "internal.h"
+#include "wide.h"
 
 static isect_status check_scene(const isect_scene *s, const char *fn)
 {
@@ -26,7 +27,9 @@ static void intersect_one(const isect_scene *s, const isect_ray *ray, isect_hit 
     if (!isect__prepare_ray(ray, &r))
         return;
     hit->t = r.ray.tmax; /* the prepared (finite) end of the segment */
-    if (s->options.accel == ISECT_ACCEL_SCAN)
+    if (s->wide)
+        s->kernel->intersect(s, s->wide, &r, hit);
+    else if (s->options.accel == ISECT_ACCEL_SCAN)
         isect__scan_intersect(s, &r, hit);
     else
         isect__bvh_intersect(s, &r, hit);
@@ -42,6 +45,8 @@ static bool occluded_one(const isect_scene *s, const isect_ray *ray)
     isect_ray_prep r;
     if (!isect__prepare_ray(ray, &r))
         return false;
+    if (s->wide)
+        return s->kernel->occluded(s, s->wide, &r);
     if (s->options.accel == ISECT_ACCEL_SCAN)
         return isect__scan_occluded(s, &r);
     return isect__bvh_occluded(s, &r);

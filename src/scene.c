@@ -4,6 +4,9 @@
  * acceleration structure), and its statistics.
  */
 #include "internal.h"
+#include "wide.h"
+
+#include <stdlib.h>
 
 #include <time.h>
 
@@ -35,10 +38,42 @@ static void release_geometry(isect_scene *s, isect_geometry *g)
     isect__free(&s->alloc, g->valid);
 }
 
+static void release_wide(isect_scene *s)
+{
+    if (s->wide) {
+        isect__wide_release(s, s->wide);
+        isect__free(&s->alloc, s->wide);
+        s->wide = NULL;
+    }
+}
+
+/* Collapse the binary BVH into the 8-wide one the SIMD kernels traverse,
+ * unless ISECT_KERNEL=binary asks for the binary tree's traversal. */
+static isect_status build_wide(isect_scene *s)
+{
+    const char *force = getenv("ISECT_KERNEL");
+    if (force && strcmp(force, "binary") == 0)
+        return ISECT_OK;
+    s->wide = isect__alloc(&s->alloc, sizeof *s->wide);
+    if (!s->wide)
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory (wide BVH)");
+    isect_status st = isect__wide_from_bvh(s, s->bvh, s->wide);
+    if (st != ISECT_OK) {
+        isect__free(&s->alloc, s->wide);
+        s->wide = NULL;
+        return st;
+    }
+    s->kernel = isect__wide_select_kernel();
+    s->stats.accel_bytes += sizeof *s->wide + s->wide->node_count * sizeof(isect_node8) +
+                            s->wide->block_count * sizeof(isect_block8);
+    return ISECT_OK;
+}
+
 void isect_scene_release(isect_scene *s)
 {
     if (!s)
         return;
+    release_wide(s);
     isect__bvh_release(s);
     for (uint32_t i = 0; i < s->geom_count; i++)
         release_geometry(s, &s->geoms[i]);
@@ -210,6 +245,11 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
     if (o.accel == ISECT_ACCEL_BVH) {
         double t0 = now_seconds();
         isect_status bs = isect__bvh_build(s, refs, n, &o);
+        if (bs == ISECT_OK) {
+            bs = build_wide(s);
+            if (bs != ISECT_OK)
+                isect__bvh_release(s);
+        }
         if (bs != ISECT_OK) {
             free_valid(s);
             return bs;

@@ -75,6 +75,9 @@ typedef struct isect_bvh2_view {
  * scene's allocator).  On failure *w is empty and the status says why. */
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w);
 void isect__wide_release(const isect_scene *s, isect_wide_bvh *w);
+/* The same for the binary tree of bvh_build.c. */
+struct isect_bvh;
+isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *b, isect_wide_bvh *w);
 
 /* The kernels.  Each finds the same hit as the scan (same t bits, ids). */
 typedef struct isect_wide_kernel {

@@ -11,8 +11,7 @@
  * bit for bit, so the SIMD leaf test sees exactly the scan's vertex values.
  */
 #include "wide.h"
-
-#include <float.h>
+#include "bvh.h"
 
 /* The tree may be at most this deep; the kernels' stacks rely on it. */
 #define ISECT_WIDE_MAX_DEPTH 64
@@ -268,4 +267,46 @@ void isect__wide_release(const isect_scene *s, isect_wide_bvh *w)
     w->blocks = NULL;
     w->node_count = w->block_count = 0;
     w->root = ISECT_CHILD_EMPTY;
+}
+
+/* ------------------------------------------- the view of bvh_build.c's tree */
+
+static bool bvh2_is_leaf(const void *ctx, uint32_t node)
+{
+    return ((const struct isect_bvh *)ctx)->nodes[node].count != 0;
+}
+
+static void bvh2_children(const void *ctx, uint32_t node, uint32_t *l, uint32_t *r)
+{
+    const isect_bvh_node *n = &((const struct isect_bvh *)ctx)->nodes[node];
+    *l = n->index;
+    *r = n->index + 1;
+}
+
+static void bvh2_bounds(const void *ctx, uint32_t node, float lo[3], float hi[3])
+{
+    const isect_bvh_node *n = &((const struct isect_bvh *)ctx)->nodes[node];
+    memcpy(lo, n->lo, sizeof n->lo);
+    memcpy(hi, n->hi, sizeof n->hi);
+}
+
+static void bvh2_leaf_prims(const void *ctx, uint32_t node, uint32_t *first, uint32_t *count)
+{
+    const isect_bvh_node *n = &((const struct isect_bvh *)ctx)->nodes[node];
+    *first = n->index;
+    *count = n->count;
+}
+
+static void bvh2_prim(const void *ctx, uint32_t index, uint32_t *geom_id, uint32_t *prim_id)
+{
+    const isect_bvh_prim *p = &((const struct isect_bvh *)ctx)->prims[index];
+    *geom_id = p->geom_id;
+    *prim_id = p->prim_id;
+}
+
+isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *b, isect_wide_bvh *w)
+{
+    isect_bvh2_view v = {b, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
+                         bvh2_leaf_prims, bvh2_prim};
+    return isect__wide_build(s, &v, w);
 }
