@@ -216,6 +216,56 @@ static void test_ties_across_kinds(isect_accel accel)
         isect_scene_release(s);
     }
 
+    /* distinct distances along +z in every add order: the triangle at 5,
+     * the box over z 8..9, the sphere over 11..13; tmin walks past them */
+    static const float far_box[1][6] = {{-1, -1, 8, 1, 1, 9}};
+    const float far_sphere[4] = {0, 0, 12, 1};
+    for (int p = 0; p < 6; p++) {
+        isect_scene *s;
+        CHECK_OK(isect_scene_create(&s));
+        box_geom bg;
+        box_init(&bg, far_box, 1, BOX_HONEST);
+        uint32_t ids[3];
+        for (int k = 0; k < 3; k++) {
+            int kind = perms[p][k];
+            if (kind == 0)
+                CHECK_OK(isect_scene_add_triangles(s, tri_v, 3, 0, tri_i, 1, 0, &ids[0]));
+            else if (kind == 1)
+                CHECK_OK(isect_scene_add_spheres(s, far_sphere, 1, 0, 0, &ids[1]));
+            else
+                ids[2] = add_boxes(s, &bg, p % 2 == 0);
+        }
+        commit(s, accel);
+        const struct {
+            float tmin;
+            int kind; /* -1: miss */
+            float t;
+        } walk[] = {{0, 0, 5},   {5, 0, 5},     {5.5f, 2, 8},  {8.5f, 2, 9}, {9.5f, 1, 11},
+                    {12, 1, 13}, {13.5f, -1, 0}, {-100, 0, 5}};
+        for (size_t k = 0; k < sizeof walk / sizeof walk[0]; k++) {
+            isect_ray r = mkray(0, 0, 0, 0, 0, 1, walk[k].tmin, INFINITY);
+            isect_hit h;
+            bool occ = false;
+            CHECK_OK(isect_intersect1(s, &r, &h));
+            CHECK_OK(isect_occluded1(s, &r, &occ));
+            if (walk[k].kind < 0) {
+                CHECK(h.geom_id == ISECT_INVALID_ID && !occ);
+            } else {
+                CHECK_MSG(h.geom_id == ids[walk[k].kind] && h.prim_id == 0 && h.t == walk[k].t && occ,
+                          "order %d, tmin %g: geom %u t %g, expected geom %u t %g", p, walk[k].tmin,
+                          h.geom_id, h.t, ids[walk[k].kind], walk[k].t);
+            }
+            /* the same with tmax cut just before the expected hit: the next
+             * one is not reported */
+            if (walk[k].kind >= 0 && walk[k].t > walk[k].tmin) {
+                r.tmax = nextafterf(walk[k].t, 0);
+                CHECK_OK(isect_intersect1(s, &r, &h));
+                CHECK(h.geom_id == ISECT_INVALID_ID || h.t < walk[k].t);
+            }
+        }
+        isect_scene_release(s);
+    }
+
     /* within one geometry: duplicates, the smallest prim_id */
     /* small integers: exact arithmetic, every corner order gives t = 3 */
     const float v[] = {-1, -1, 3, 3, -1, 3, -1, 3, 3, 5, 5, 5};
