@@ -13,6 +13,8 @@
  */
 #include "internal.h"
 
+#include <float.h>
+
 bool isect__sphere_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3])
 {
     const float *s = isect__sphere(g, prim);
@@ -20,11 +22,18 @@ bool isect__sphere_bounds(const isect_geometry *g, uint32_t prim, float lo[3], f
     if (!isfinite(s[0]) || !isfinite(s[1]) || !isfinite(s[2]) || !isfinite(r) || !(r > 0.0f))
         return false;
     for (int i = 0; i < 3; i++) {
-        /* round outwards: lo = s - r, hi = s + r, each widened by an ulp */
-        lo[i] = nextafterf(s[i] - r, -INFINITY);
-        hi[i] = nextafterf(s[i] + r, INFINITY);
-        if (!isfinite(lo[i]) || !isfinite(hi[i]))
+        if (!isfinite(s[i] - r) || !isfinite(s[i] + r))
             return false;
+        /* The ray/sphere test (double) accepts a ray passing within its
+         * rounding error of the sphere, about 1e-16 of |org - c| + r.  An
+         * ulp of s - r is no bound for that when s - r cancels to ~0 (a
+         * ray grazing the sphere at 1e-20 outside the box of (0.25, 0.5, 0)
+         * r 0.5 was hit by the scan and culled by the BVH), so pad by 2^-20
+         * of the sphere's magnitude; the BVH's relative slab margin covers
+         * far-away origins. */
+        float pad = (fabsf(s[i]) + r) * 0x1p-20f;
+        lo[i] = fmaxf((s[i] - r) - pad, -FLT_MAX);
+        hi[i] = fminf((s[i] + r) + pad, FLT_MAX);
     }
     return true;
 }
