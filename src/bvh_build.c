@@ -258,32 +258,33 @@ static inline void swap_ref(isect_prim_ref *a, isect_prim_ref *b)
 }
 
 /* Reorder refs[begin, end) so that refs[k] has the k-th smallest centroid on
- * `axis`, smaller ones before, larger after (Hoare's selection). */
+ * `axis`, smaller ones before, larger after (Hoare's selection with a
+ * three-way partition, so equal keys and every range size make progress:
+ * the pivot is an element of the range, so its "equal" part is never empty). */
 static void select_nth(isect_prim_ref *refs, size_t begin, size_t end, size_t k, int axis)
 {
     while (end - begin > 1) {
         size_t m = begin + (end - begin) / 2;
-        /* median of three as the pivot */
         float a = centroid_axis(&refs[begin], axis), b = centroid_axis(&refs[m], axis),
               c = centroid_axis(&refs[end - 1], axis);
         float p = a < b ? (b < c ? b : (a < c ? c : a)) : (a < c ? a : (b < c ? c : b));
-        size_t i = begin, j = end - 1;
-        for (;;) {
-            while (centroid_axis(&refs[i], axis) < p)
+        /* [begin, lt) < p, [lt, i) == p, [gt, end) > p */
+        size_t lt = begin, i = begin, gt = end;
+        while (i < gt) {
+            float x = centroid_axis(&refs[i], axis);
+            if (x < p)
+                swap_ref(&refs[lt++], &refs[i++]);
+            else if (x > p)
+                swap_ref(&refs[i], &refs[--gt]);
+            else
                 i++;
-            while (centroid_axis(&refs[j], axis) > p)
-                j--;
-            if (i >= j)
-                break;
-            swap_ref(&refs[i], &refs[j]);
-            i++;
-            j--;
         }
-        /* [begin, j] <= p <= [j+1, end) */
-        if (k <= j)
-            end = j + 1;
+        if (k < lt)
+            end = lt;
+        else if (k >= gt)
+            begin = gt;
         else
-            begin = j + 1;
+            return;
     }
 }
 

@@ -12,16 +12,19 @@
  * byte-identical to the scan's (geom_id, prim_id, t, u, v, ng) and any-hit
  * agrees.  Sizes shrink with ISECT_TEST_SCALE.
  */
+#define _POSIX_C_SOURCE 200809L
 #include "test_bvh_common.h"
 
 typedef struct variant {
     isect_build_quality q;
     unsigned leaf, threads;
+    bool binary; /* traverse the binary tree itself (else the wide tree made from it) */
 } variant;
 
 static const variant variants[] = {
-    {ISECT_BUILD_DEFAULT, 0, 0}, {ISECT_BUILD_FAST, 1, 1}, {ISECT_BUILD_HIGH, 8, 2},
-    {ISECT_BUILD_DEFAULT, 2, 1}, {ISECT_BUILD_FAST, 16, 2}, {ISECT_BUILD_HIGH, 64, 0},
+    {ISECT_BUILD_DEFAULT, 0, 0, true}, {ISECT_BUILD_FAST, 1, 1, true}, {ISECT_BUILD_HIGH, 8, 2, true},
+    {ISECT_BUILD_DEFAULT, 0, 2, false}, {ISECT_BUILD_DEFAULT, 2, 1, true}, {ISECT_BUILD_FAST, 16, 2, false},
+    {ISECT_BUILD_HIGH, 64, 0, true},
 };
 
 static size_t total_rays = 0;
@@ -49,15 +52,18 @@ static void run(const tscene *t, const char *name, tu_rng *rng)
     answers ref_a = answers_of(ref, rays, nrays + ncam);
     size_t nv = sizeof variants / sizeof variants[0];
     if (valid > 20000)
-        nv = 3;
+        nv = 4;
     for (size_t vi = 0; vi < nv; vi++) {
         const variant *v = &variants[vi];
         isect_build_options o = bvh_opts(v->q, v->leaf, v->threads);
+        use_binary_traversal(v->binary);
         isect_scene *s = ts_build(t, &o);
+        use_binary_traversal(false);
         char what[160];
-        snprintf(what, sizeof what, "%s (%zu prims) q%d leaf%u thr%u", name, valid, (int)v->q, v->leaf,
-                 v->threads);
+        snprintf(what, sizeof what, "%s (%zu prims) q%d leaf%u thr%u %s", name, valid, (int)v->q, v->leaf,
+                 v->threads, v->binary ? "binary" : "wide");
         check_valid(s, what);
+        CHECK(!v->binary || s->wide == NULL); /* the binary traversal really runs */
         isect_scene_stats bs;
         CHECK_OK(isect_scene_get_stats(s, &bs));
         CHECK(bs.accel == ISECT_ACCEL_BVH);

@@ -131,6 +131,30 @@ static void ts_free(tscene *t)
     memset(t, 0, sizeof *t);
 }
 
+/* Which traversal the BVH scenes committed from now on use: the binary
+ * tree's own (bvh_traverse.c, ISECT_KERNEL=binary, read at commit) or the
+ * default (the wide tree collapsed from it).  The caller's ISECT_KERNEL is
+ * restored for the default. */
+static void use_binary_traversal(bool binary)
+{
+    static bool saved = false;
+    static char orig[64];
+    static bool had = false;
+    if (!saved) {
+        const char *e = getenv("ISECT_KERNEL");
+        had = e != NULL;
+        if (had)
+            snprintf(orig, sizeof orig, "%s", e);
+        saved = true;
+    }
+    if (binary)
+        setenv("ISECT_KERNEL", "binary", 1);
+    else if (had)
+        setenv("ISECT_KERNEL", orig, 1);
+    else
+        unsetenv("ISECT_KERNEL");
+}
+
 /* add every geometry of t to s (shared buffers) and commit with the options */
 static isect_scene *ts_build(const tscene *t, const isect_build_options *o)
 {

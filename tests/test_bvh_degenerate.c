@@ -1,0 +1,460 @@
+/*
+ * test_bvh_degenerate.c — the BVH on degenerate input, always against the
+ * scan: empty scene, a single primitive of each kind, a million coincident
+ * triangles (bounded build time, leaves within the bound, depth within the
+ * limit), spheres all at one point, zero-area and invalid triangles mixed
+ * in, coordinates at 1e-20 and 1e20, a scene spanning 1e-20..1e20 on a log
+ * scale (depth stress), infinite user bounds, the max_leaf_size bound, and
+ * the hard rays for the slab test: zero direction components with origins
+ * exactly on box planes (0 * inf = NaN), tmin = tmax at an exact hit, rays
+ * in a triangle's plane, subnormal direction components, negative tmin.
+ */
+#define _POSIX_C_SOURCE 200809L
+#include "test_bvh_common.h"
+
+#include <time.h>
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* scan + BVH (default and a second variant), validator, compare */
+static void compare_all(const tscene *t, const isect_ray *rays, size_t n, const char *name)
+{
+    isect_build_options so = scan_opts();
+    isect_scene *ref = ts_build(t, &so);
+    answers a = answers_of(ref, rays, n);
+    const isect_build_options opts[3] = {bvh_opts(ISECT_BUILD_DEFAULT, 0, 0), bvh_opts(ISECT_BUILD_FAST, 1, 1),
+                                         bvh_opts(ISECT_BUILD_HIGH, 7, 2)};
+    for (int i = 0; i < 4; i++) {
+        /* variants 0-2 traverse the binary tree itself, 3 the wide tree */
+        use_binary_traversal(i < 3);
+        isect_scene *s = ts_build(t, &opts[i < 3 ? i : 0]);
+        use_binary_traversal(false);
+        char what[128];
+        snprintf(what, sizeof what, "%s [variant %d]", name, i);
+        check_valid(s, what);
+        diff_answers(&a, s, rays, what);
+        isect_scene_release(s);
+    }
+    answers_free(&a);
+    isect_scene_release(ref);
+}
+
+static void random_and_camera(tu_rng *rng, const tscene *t, size_t n, const char *name)
+{
+    isect_build_options so = scan_opts();
+    isect_scene *ref = ts_build(t, &so);
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(ref, &st));
+    isect_scene_release(ref);
+    isect_ray *rays = malloc(2 * n * sizeof *rays);
+    gen_random_rays(rng, &st, rays, n);
+    gen_camera_rays(rng, &st, rays + n, n);
+    compare_all(t, rays, 2 * n, name);
+    free(rays);
+}
+
+static void test_empty(void)
+{
+    isect_scene *s;
+    CHECK_OK(isect_scene_create(&s));
+    CHECK_OK(isect_scene_commit(s, NULL));
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.accel == ISECT_ACCEL_BVH && st.node_count == 0 && st.leaf_count == 0 && st.sah_cost == 0.0);
+    check_valid(s, "empty");
+    isect_ray r = {{0, 0, 0}, 0.0f, {0, 0, 1}, INFINITY};
+    isect_hit h;
+    bool oc = true;
+    CHECK_OK(isect_intersect1(s, &r, &h));
+    CHECK_OK(isect_occluded1(s, &r, &oc));
+    CHECK(h.geom_id == ISECT_INVALID_ID && h.t == INFINITY && !oc);
+    isect_scene_release(s);
+
+    /* only invalid primitives: also an empty tree */
+    float v[9] = {0, 0, 0, 0, 0, 0, 1, 1, 1}; /* two equal corners */
+    uint32_t ix[3] = {0, 1, 2};
+    CHECK_OK(isect_scene_create(&s));
+    CHECK_OK(isect_scene_add_triangles(s, v, 3, 0, ix, 1, 0, NULL));
+    CHECK_OK(isect_scene_commit(s, NULL));
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.invalid_primitive_count == 1 && st.node_count == 0);
+    check_valid(s, "all invalid");
+    CHECK_OK(isect_intersect1(s, &r, &h));
+    CHECK(h.geom_id == ISECT_INVALID_ID);
+    isect_scene_release(s);
+}
+
+static void test_single(tu_rng *rng)
+{
+    const char kinds[4] = {'t', 's', 'u', 'b'};
+    for (int k = 0; k < 4; k++) {
+        tscene t = {0};
+        if (kinds[k] == 't')
+            ts_soup(&t, rng, 1, 0, 1.0f);
+        else if (kinds[k] == 'b')
+            ts_boxes(&t, rng, 1, 1.0f);
+        else
+            ts_spheres(&t, kinds[k], rng, 1, 0, 1.0f);
+        isect_build_options o = bvh_opts(ISECT_BUILD_DEFAULT, 0, 0);
+        isect_scene *s = ts_build(&t, &o);
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(s, &st));
+        CHECK(st.node_count == 1 && st.leaf_count == 1 && st.max_depth == 1 && st.max_leaf_primitives == 1);
+        CHECK(fabs(st.sah_cost - 1.0) < 1e-12);
+        isect_scene_release(s);
+        char name[32];
+        snprintf(name, sizeof name, "single %c", kinds[k]);
+        random_and_camera(rng, &t, 500, name);
+        ts_free(&t);
+    }
+}
+
+/* n copies of the same (non-degenerate) triangle, as one mesh */
+static void test_coincident_triangles(tu_rng *rng)
+{
+    size_t n = tu_scaled(1000000);
+    tscene t = {0};
+    float *v;
+    uint32_t *ix;
+    ts_add_mesh(&t, 3, n, &v, &ix);
+    const float tri[9] = {0.1f, 0.2f, 0.3f, 0.9f, 0.25f, 0.3f, 0.4f, 0.8f, 0.35f};
+    memcpy(v, tri, sizeof tri);
+    for (size_t i = 0; i < n; i++)
+        ix[3 * i] = 0, ix[3 * i + 1] = 1, ix[3 * i + 2] = 2;
+    for (unsigned threads = 1; threads <= 2; threads++) {
+        isect_build_options o = bvh_opts(ISECT_BUILD_DEFAULT, 0, threads);
+        double t0 = now();
+        isect_scene *s = ts_build(&t, &o);
+        double dt = now() - t0;
+        check_valid(s, "coincident triangles");
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(s, &st));
+        CHECK(st.max_leaf_primitives <= ISECT_BVH_DEFAULT_LEAF);
+        CHECK(st.max_depth <= ISECT_BVH_MAX_DEPTH);
+        CHECK_MSG(dt < 20.0, "%zu coincident triangles took %.1f s to build", n, dt);
+        printf("coincident: %zu triangles, %u threads: build %.3f s, depth %zu, leaves %zu\n", n, threads, dt,
+               st.max_depth, st.leaf_count);
+        isect_scene_release(s);
+    }
+    /* a few rays against the scan (every leaf is visited: O(n) per ray) */
+    isect_ray rays[24];
+    for (int i = 0; i < 24; i++) {
+        isect_ray r = {{tu_range(rng, 0.3f, 0.6f), tu_range(rng, 0.3f, 0.5f), 2.0f}, 0.0f, {0, 0, -1}, INFINITY};
+        if (i % 3 == 1)
+            r.dir[0] = tu_range(rng, -0.1f, 0.1f);
+        if (i % 4 == 3)
+            r.org[2] = -2.0f, r.dir[2] = 1.0f;
+        rays[i] = r;
+    }
+    compare_all(&t, rays, 24, "coincident triangles");
+    ts_free(&t);
+}
+
+static void test_coincident_spheres(tu_rng *rng)
+{
+    size_t n = tu_scaled(100000);
+    tscene t = {0};
+    float *sp = ts_spheres(&t, 's', rng, n, 0, 1.0f);
+    for (size_t i = 0; i < n; i++)
+        sp[4 * i] = 0.5f, sp[4 * i + 1] = -0.25f, sp[4 * i + 2] = 1.0f, sp[4 * i + 3] = 0.125f;
+    random_and_camera(rng, &t, 40, "coincident spheres");
+    /* user point-like boxes at one point too */
+    tscene b = {0};
+    ts_boxes(&b, rng, n / 10 + 1, 1.0f);
+    for (size_t i = 0; i < b.ubcount[0]; i++)
+        for (int k = 0; k < 6; k++)
+            b.ubox[0][6 * i + k] = 0.25f;
+    isect_ray rays[8];
+    for (int i = 0; i < 8; i++) {
+        isect_ray r = {{0.25f, 0.25f, -1.0f}, 0.0f, {0, 0, 1}, INFINITY};
+        if (i & 1)
+            r.org[0] = 0.0f, r.dir[0] = 0.25f; /* through the point, oblique */
+        if (i & 2)
+            r.org[1] = 0.3f;                   /* misses */
+        rays[i] = r;
+    }
+    compare_all(&b, rays, 8, "coincident point boxes");
+    ts_free(&t);
+    ts_free(&b);
+}
+
+/* zero-area (collinear, distinct corners) and non-finite triangles mixed
+ * with ordinary ones */
+static void test_zero_area(tu_rng *rng)
+{
+    size_t n = tu_scaled(20000);
+    tscene t = {0};
+    ts_soup(&t, rng, n, 0, 1.0f);
+    float *v = t.verts[0];
+    for (size_t i = 0; i < n; i += 3) {
+        float *p = &v[9 * i];
+        if (i % 2) {
+            for (int k = 0; k < 3; k++)
+                p[6 + k] = 0.5f * p[k] + 0.5f * p[3 + k]; /* collinear */
+        } else if (i % 9 == 0) {
+            p[4] = NAN;
+        } else if (i % 15 == 0) {
+            p[0] = INFINITY;
+        } else {
+            memcpy(p + 3, p, 3 * sizeof(float)); /* two equal corners */
+        }
+    }
+    random_and_camera(rng, &t, 1500, "zero-area triangles");
+    ts_free(&t);
+}
+
+static void test_scales(tu_rng *rng)
+{
+    const float scales[4] = {1e-20f, 1e-10f, 1e10f, 1e20f};
+    for (int i = 0; i < 4; i++) {
+        tscene t = {0};
+        ts_soup(&t, rng, tu_scaled(5000), 1, scales[i]);
+        ts_spheres(&t, 's', rng, tu_scaled(500), 0, scales[i]);
+        ts_boxes(&t, rng, 50, scales[i]);
+        char name[48];
+        snprintf(name, sizeof name, "scale %g", (double)scales[i]);
+        random_and_camera(rng, &t, 1500, name);
+        ts_free(&t);
+    }
+}
+
+/* spheres at x = +-2^k spanning 1e-20..1e20: a badly skewed distribution */
+static void test_log_scale(tu_rng *rng)
+{
+    tscene t = {0};
+    size_t n = 2000;
+    float *sp = ts_spheres(&t, 's', rng, n, 0, 1.0f);
+    for (size_t i = 0; i < n; i++) {
+        float x = ldexpf(1.0f, -66 + (int)(i * 132 / n)) * (1.0f + (float)(i % 7) / 8.0f);
+        sp[4 * i] = (i % 2) ? x : -x;
+        sp[4 * i + 1] = (i % 3 == 0) ? x : 0.0f;
+        sp[4 * i + 2] = 0.0f;
+        sp[4 * i + 3] = 0.25f * x;
+    }
+    isect_build_options o = bvh_opts(ISECT_BUILD_HIGH, 1, 0);
+    isect_scene *s = ts_build(&t, &o);
+    check_valid(s, "log scale");
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.max_depth <= ISECT_BVH_MAX_DEPTH);
+    isect_scene_release(s);
+    /* rays from near the origin in every direction, and along the x axis */
+    size_t nr = 3000;
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    for (size_t i = 0; i < nr; i++) {
+        isect_ray *r = &rays[i];
+        float sc = ldexpf(1.0f, -66 + (int)(tu_next(rng) % 132));
+        for (int k = 0; k < 3; k++)
+            r->org[k] = (k == 2) ? 0.0f : tu_range(rng, -sc, sc);
+        tu_unit_vector(rng, r->dir);
+        if (i % 3 == 0)
+            r->dir[1] = r->dir[2] = 0.0f, r->org[1] = r->org[2] = 0.0f;
+        r->tmin = 0.0f;
+        r->tmax = INFINITY;
+    }
+    compare_all(&t, rays, nr, "log scale");
+    free(rays);
+    ts_free(&t);
+}
+
+/* a user plane with infinite bounds plus ordinary geometry */
+static void plane_bounds(void *user, uint32_t prim, float lo[3], float hi[3])
+{
+    (void)user;
+    lo[0] = lo[1] = -INFINITY;
+    hi[0] = hi[1] = INFINITY;
+    lo[2] = hi[2] = (float)prim * 0.5f - 0.25f;
+}
+
+static bool plane_intersect(void *user, uint32_t prim, const isect_ray *ray, isect_hit *hit)
+{
+    (void)user;
+    float z = (float)prim * 0.5f - 0.25f;
+    if (ray->dir[2] == 0.0f)
+        return false;
+    float t = (float)(((double)z - ray->org[2]) / ray->dir[2]);
+    if (!(t >= ray->tmin && t <= ray->tmax))
+        return false;
+    hit->t = t;
+    hit->u = hit->v = 0.0f;
+    hit->ng[0] = hit->ng[1] = 0.0f;
+    hit->ng[2] = 1.0f;
+    return true;
+}
+
+static void test_infinite_bounds(tu_rng *rng)
+{
+    tscene t = {0};
+    ts_soup(&t, rng, 3000, 0, 1.0f);
+    ts_spheres(&t, 's', rng, 300, 0, 1.0f);
+    isect_build_options so = scan_opts();
+    size_t nr = 3000;
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    isect_scene *tmp = ts_build(&t, &so);
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(tmp, &st));
+    isect_scene_release(tmp);
+    gen_random_rays(rng, &st, rays, nr);
+    const isect_build_options opts[4] = {so, bvh_opts(ISECT_BUILD_DEFAULT, 0, 0), bvh_opts(ISECT_BUILD_FAST, 1, 1),
+                                         bvh_opts(ISECT_BUILD_HIGH, 3, 2)};
+    answers ref = {0};
+    for (int i = 0; i < 5; i++) {
+        use_binary_traversal(i < 4);
+        isect_scene *s = NULL;
+        CHECK_OK(isect_scene_create(&s));
+        isect_user_geometry ug = {plane_bounds, plane_intersect, NULL, NULL};
+        CHECK_OK(isect_scene_add_user(s, &ug, 3, NULL));
+        CHECK_OK(isect_scene_add_triangles(s, t.verts[0], t.vcount[0], 0, t.idx[0], t.tcount[0], 0, NULL));
+        CHECK_OK(isect_scene_add_spheres(s, t.spheres[0], t.scount[0], 0, 0, NULL));
+        CHECK_OK(isect_scene_commit(s, &opts[i < 4 ? i : 1]));
+        use_binary_traversal(false);
+        if (i == 0) {
+            ref = answers_of(s, rays, nr);
+            CHECK(answers_hits(&ref) > nr / 2);
+        } else {
+            check_valid(s, "infinite bounds");
+            diff_answers(&ref, s, rays, "infinite bounds");
+        }
+        isect_scene_release(s);
+    }
+    answers_free(&ref);
+    free(rays);
+    ts_free(&t);
+}
+
+static void test_leaf_bound(void)
+{
+    float v[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    uint32_t ix[3] = {0, 1, 2};
+    isect_scene *s;
+    CHECK_OK(isect_scene_create(&s));
+    CHECK_OK(isect_scene_add_triangles(s, v, 3, 0, ix, 1, 0, NULL));
+    isect_build_options o = bvh_opts(ISECT_BUILD_DEFAULT, ISECT_BVH_MAX_LEAF + 1, 0);
+    CHECK_STATUS(isect_scene_commit(s, &o), ISECT_ERROR_INVALID_ARGUMENT);
+    CHECK(strstr(isect_last_error(), "max_leaf_size") != NULL);
+    isect_hit h;
+    isect_ray r = {{0.2f, 0.2f, 1}, 0, {0, 0, -1}, INFINITY};
+    CHECK_STATUS(isect_intersect1(s, &r, &h), ISECT_ERROR_INVALID_OPERATION);
+    o.max_leaf_size = ISECT_BVH_MAX_LEAF;
+    CHECK_OK(isect_scene_commit(s, &o));
+    CHECK_OK(isect_intersect1(s, &r, &h));
+    CHECK(h.geom_id == 0 && h.prim_id == 0);
+    check_valid(s, "leaf bound");
+    isect_scene_release(s);
+}
+
+/* Axis-aligned geometry and rays whose origins lie exactly on box planes
+ * with zero direction components: (plane - o) * inf = 0 * inf = NaN. */
+static void test_slab_edge_cases(tu_rng *rng)
+{
+    tscene t = {0};
+    ts_grid(&t, 16, 1.0f, true); /* flat grid z = 0, vertices at multiples of 1/8 */
+    ts_boxes(&t, rng, 64, 1.0f);
+    for (size_t i = 0; i < 64; i++) {
+        /* unit-aligned boxes on a lattice of 1/8 */
+        float *b = &t.ubox[0][6 * i];
+        for (int k = 0; k < 3; k++) {
+            b[k] = (float)((int)(i >> (2 * k)) % 4 - 2) * 0.125f;
+            b[3 + k] = b[k] + 0.125f;
+        }
+    }
+    size_t nr = 6000;
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    for (size_t i = 0; i < nr; i++) {
+        isect_ray *r = &rays[i];
+        /* origins on the lattice (on planes of many boxes) */
+        for (int k = 0; k < 3; k++)
+            r->org[k] = (float)((int)(tu_next(rng) % 33) - 16) * 0.125f;
+        if (i % 4 == 0)
+            r->org[tu_next(rng) % 3] += tu_range(rng, -0.1f, 0.1f);
+        memset(r->dir, 0, sizeof r->dir);
+        int ax = (int)(tu_next(rng) % 3);
+        r->dir[ax] = (tu_next(rng) & 1) ? 1.0f : -1.0f;
+        if (i % 3 == 1) /* two non-zero components */
+            r->dir[(ax + 1) % 3] = (tu_next(rng) & 1) ? 0.5f : -0.5f;
+        if (i % 5 == 2) /* signed zeros */
+            r->dir[(ax + 2) % 3] = -0.0f;
+        if (i % 17 == 3) /* subnormal component: its slab is ignored */
+            r->dir[(ax + 1) % 3] = ((tu_next(rng) & 1) ? 1.0f : -1.0f) * 1e-40f;
+        r->tmin = 0.0f;
+        r->tmax = INFINITY;
+        switch (i % 9) {
+        case 1: r->tmin = -1.0f; break;
+        case 2: r->tmax = 1.0f; break;
+        case 3: r->tmin = r->tmax = fabsf(r->org[2]); break; /* exact hit of z = 0 when dir = -+z */
+        case 4: r->org[2] = 0.0f; r->dir[2] = 0.0f; break;   /* in the plane of the grid */
+        default: break;
+        }
+    }
+    compare_all(&t, rays, nr, "slab edge cases");
+    free(rays);
+
+    /* tmin = tmax exactly at the hit, and hits exactly at t = 0 */
+    isect_ray exact[6] = {
+        {{0.3f, 0.3f, 1.0f}, 1.0f, {0, 0, -1}, 1.0f},
+        {{0.3f, 0.3f, 0.0f}, 0.0f, {0, 0, -1}, 0.0f},
+        {{0.3f, 0.3f, 0.0f}, 0.0f, {0, 0, 1}, INFINITY},
+        {{0.25f, 0.25f, 2.0f}, 1.0f, {0, 0, -0.5f}, 4.0f},
+        {{0.25f, 0.25f, 2.0f}, 4.0f, {0, 0, -0.5f}, 4.0f},
+        {{0.25f, 0.25f, -3.0f}, -8.0f, {0, 0, -1}, -3.0f},
+    };
+    compare_all(&t, exact, 6, "exact t");
+    isect_build_options o = bvh_opts(ISECT_BUILD_DEFAULT, 0, 0);
+    use_binary_traversal(true);
+    isect_scene *s = ts_build(&t, &o);
+    use_binary_traversal(false);
+    isect_hit h;
+    CHECK_OK(isect_intersect1(s, &exact[0], &h));
+    CHECK(h.geom_id == 0 && h.t == 1.0f);
+    CHECK_OK(isect_intersect1(s, &exact[1], &h));
+    CHECK(h.geom_id == 0 && h.t == 0.0f);
+    isect_scene_release(s);
+    ts_free(&t);
+}
+
+/* huge coordinates: geometry at 1e20 seen from far away and from inside */
+static void test_huge_rays(tu_rng *rng)
+{
+    tscene t = {0};
+    ts_soup(&t, rng, 4000, 0, 1e20f);
+    ts_spheres(&t, 's', rng, 400, 0, 1e20f);
+    size_t nr = 2000;
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    for (size_t i = 0; i < nr; i++) {
+        isect_ray *r = &rays[i];
+        for (int k = 0; k < 3; k++)
+            r->org[k] = tu_range(rng, -3e20f, 3e20f);
+        tu_unit_vector(rng, r->dir);
+        float len = ldexpf(1.0f, (int)(tu_next(rng) % 120) - 60);
+        for (int k = 0; k < 3; k++)
+            r->dir[k] *= len;
+        r->tmin = 0.0f;
+        r->tmax = INFINITY;
+    }
+    compare_all(&t, rays, nr, "huge coordinates");
+    free(rays);
+    ts_free(&t);
+}
+
+int main(void)
+{
+    tu_rng rng;
+    tu_seed(&rng, 0xDE6E, 7);
+    test_empty();
+    test_single(&rng);
+    test_leaf_bound();
+    test_coincident_triangles(&rng);
+    test_coincident_spheres(&rng);
+    test_zero_area(&rng);
+    test_scales(&rng);
+    test_log_scale(&rng);
+    test_infinite_bounds(&rng);
+    test_slab_edge_cases(&rng);
+    test_huge_rays(&rng);
+    return tu_finish("test_bvh_degenerate");
+}
