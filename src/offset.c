@@ -10,6 +10,8 @@
  */
 #include "internal.h"
 
+#include <float.h>
+
 void isect_hit_position(const isect_ray *ray, const isect_hit *hit, float out[3])
 {
     for (int i = 0; i < 3; i++)
@@ -23,7 +25,9 @@ static float add_ulps(float x, int32_t ulps)
     bits += x < 0.0f ? -ulps : ulps;
     float y;
     memcpy(&y, &bits, sizeof y);
-    return y;
+    /* past the largest float the bits would spell infinity or NaN: stay
+     * at the largest finite value instead */
+    return isfinite(y) ? y : copysignf(FLT_MAX, x);
 }
 
 void isect_offset_ray_origin(const float p[3], const float n_in[3], float out[3])
