@@ -734,6 +734,17 @@ static void test_offset(isect_accel accel)
             /* a small move: at most ~1e-3 relative (or 1e-4 near the origin) */
             CHECK(moved <= 1e-3 * (fabs(p[0]) + fabs(p[1]) + fabs(p[2])) + 1e-4);
         }
+    /* at the end of the float range: finite, never back across p */
+    {
+        const float big[3] = {3.4028235e38f, -3.4028235e38f, 3.4e38f}, n[3] = {1, -1, 1};
+        float out[3];
+        isect_offset_ray_origin(big, n, out);
+        for (int k = 0; k < 3; k++) {
+            CHECK_MSG(isfinite(out[k]), "offset of %g: %g", big[k], out[k]);
+            CHECK(((double)out[k] - big[k]) * n[k] >= 0);
+        }
+        CHECK(out[2] > big[2]);
+    }
     /* self-intersection: random triangles, hits on them, grazing secondary
      * rays away from the plane */
     long tried = 0, rehits = 0;
