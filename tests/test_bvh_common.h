@@ -17,7 +17,7 @@
 
 /* user spheres: x, y, z, r records; the test is the library's own sphere
  * test, so the answers are monotone in tmax as the contract requires */
-static void ut_sphere_bounds(void *user, uint32_t prim, float lo[3], float hi[3])
+static inline void ut_sphere_bounds(void *user, uint32_t prim, float lo[3], float hi[3])
 {
     const float *s = (const float *)user + 4 * (size_t)prim;
     for (int k = 0; k < 3; k++) {
@@ -26,7 +26,7 @@ static void ut_sphere_bounds(void *user, uint32_t prim, float lo[3], float hi[3]
     }
 }
 
-static bool ut_sphere_intersect(void *user, uint32_t prim, const isect_ray *ray, isect_hit *hit)
+static inline bool ut_sphere_intersect(void *user, uint32_t prim, const isect_ray *ray, isect_hit *hit)
 {
     const float *s = (const float *)user + 4 * (size_t)prim;
     float t;
@@ -43,14 +43,14 @@ static bool ut_sphere_intersect(void *user, uint32_t prim, const isect_ray *ray,
 
 /* user boxes: lo[3], hi[3] records, hit at the entry (or the exit from
  * inside), computed in double; the box given as bounds is the same box */
-static void ut_box_bounds(void *user, uint32_t prim, float lo[3], float hi[3])
+static inline void ut_box_bounds(void *user, uint32_t prim, float lo[3], float hi[3])
 {
     const float *b = (const float *)user + 6 * (size_t)prim;
     memcpy(lo, b, 3 * sizeof(float));
     memcpy(hi, b + 3, 3 * sizeof(float));
 }
 
-static bool ut_box_intersect(void *user, uint32_t prim, const isect_ray *ray, isect_hit *hit)
+static inline bool ut_box_intersect(void *user, uint32_t prim, const isect_ray *ray, isect_hit *hit)
 {
     const float *b = (const float *)user + 6 * (size_t)prim;
     double t0 = -INFINITY, t1 = INFINITY;
@@ -87,7 +87,7 @@ static bool ut_box_intersect(void *user, uint32_t prim, const isect_ray *ray, is
     return true;
 }
 
-static bool ut_box_occluded(void *user, uint32_t prim, const isect_ray *ray)
+static inline bool ut_box_occluded(void *user, uint32_t prim, const isect_ray *ray)
 {
     isect_hit h;
     return ut_box_intersect(user, prim, ray, &h);
@@ -116,7 +116,7 @@ typedef struct tscene {
     int ngeoms;
 } tscene;
 
-static void ts_free(tscene *t)
+static inline void ts_free(tscene *t)
 {
     for (int i = 0; i < t->mesh_count; i++) {
         free(t->verts[i]);
@@ -135,7 +135,7 @@ static void ts_free(tscene *t)
  * tree's own (bvh_traverse.c, ISECT_KERNEL=binary, read at commit) or the
  * default (the wide tree collapsed from it).  The caller's ISECT_KERNEL is
  * restored for the default. */
-static void use_binary_traversal(bool binary)
+static inline void use_binary_traversal(bool binary)
 {
     static bool saved = false;
     static char orig[64];
@@ -156,7 +156,7 @@ static void use_binary_traversal(bool binary)
 }
 
 /* add every geometry of t to s (shared buffers) and commit with the options */
-static isect_scene *ts_build(const tscene *t, const isect_build_options *o)
+static inline isect_scene *ts_build(const tscene *t, const isect_build_options *o)
 {
     isect_scene *s = NULL;
     CHECK_OK(isect_scene_create(&s));
@@ -190,7 +190,7 @@ static isect_scene *ts_build(const tscene *t, const isect_build_options *o)
     return s;
 }
 
-static float *ts_add_mesh(tscene *t, size_t vcount, size_t tcount, float **verts, uint32_t **idx)
+static inline float *ts_add_mesh(tscene *t, size_t vcount, size_t tcount, float **verts, uint32_t **idx)
 {
     int i = t->mesh_count++;
     t->verts[i] = calloc(3 * vcount, sizeof(float));
@@ -205,7 +205,7 @@ static float *ts_add_mesh(tscene *t, size_t vcount, size_t tcount, float **verts
 
 /* triangle soup: each triangle its own 3 vertices, corners at centre c +
  * size * random offsets */
-static void ts_soup(tscene *t, tu_rng *rng, size_t n, int dist, float scale)
+static inline void ts_soup(tscene *t, tu_rng *rng, size_t n, int dist, float scale)
 {
     float *v;
     uint32_t *ix;
@@ -258,7 +258,7 @@ static void ts_soup(tscene *t, tu_rng *rng, size_t n, int dist, float scale)
 
 /* a connected grid surface (shared edges and vertices: watertight cases),
  * a height field z = f(x, y) on [-1,1]^2 with n x n quads */
-static void ts_grid(tscene *t, size_t n, float scale, bool flat)
+static inline void ts_grid(tscene *t, size_t n, float scale, bool flat)
 {
     float *v;
     uint32_t *ix;
@@ -280,7 +280,7 @@ static void ts_grid(tscene *t, size_t n, float scale, bool flat)
         }
 }
 
-static float *ts_spheres(tscene *t, char kind, tu_rng *rng, size_t n, int dist, float scale)
+static inline float *ts_spheres(tscene *t, char kind, tu_rng *rng, size_t n, int dist, float scale)
 {
     float *sp = calloc(4 * n, sizeof(float));
     for (size_t i = 0; i < n; i++) {
@@ -310,7 +310,7 @@ static float *ts_spheres(tscene *t, char kind, tu_rng *rng, size_t n, int dist, 
     return sp;
 }
 
-static void ts_boxes(tscene *t, tu_rng *rng, size_t n, float scale)
+static inline void ts_boxes(tscene *t, tu_rng *rng, size_t n, float scale)
 {
     float *b = calloc(6 * n, sizeof(float));
     for (size_t i = 0; i < n; i++) {
@@ -330,7 +330,7 @@ static void ts_boxes(tscene *t, tu_rng *rng, size_t n, float scale)
 /* random rays: origins in the scene box (enlarged), random directions of
  * random length; a fraction with zeroed components, finite tmax, tmin > 0,
  * tmin < 0, tmin = tmax */
-static void gen_random_rays(tu_rng *rng, const isect_scene_stats *st, isect_ray *rays, size_t n)
+static inline void gen_random_rays(tu_rng *rng, const isect_scene_stats *st, isect_ray *rays, size_t n)
 {
     float lo[3], hi[3];
     for (int k = 0; k < 3; k++) {
@@ -373,7 +373,7 @@ static void gen_random_rays(tu_rng *rng, const isect_scene_stats *st, isect_ray 
 }
 
 /* pinhole camera rays from outside the box towards its centre */
-static void gen_camera_rays(tu_rng *rng, const isect_scene_stats *st, isect_ray *rays, size_t n)
+static inline void gen_camera_rays(tu_rng *rng, const isect_scene_stats *st, isect_ray *rays, size_t n)
 {
     float c[3], ext = 0.0f;
     for (int k = 0; k < 3; k++) {
@@ -421,7 +421,7 @@ typedef struct answers {
     bool *occ;
 } answers;
 
-static answers answers_of(const isect_scene *s, const isect_ray *rays, size_t n)
+static inline answers answers_of(const isect_scene *s, const isect_ray *rays, size_t n)
 {
     answers a = {n, malloc((n ? n : 1) * sizeof(isect_hit)), malloc((n ? n : 1) * sizeof(bool))};
     CHECK_OK(isect_intersect(s, rays, a.hits, n, 0));
@@ -429,13 +429,13 @@ static answers answers_of(const isect_scene *s, const isect_ray *rays, size_t n)
     return a;
 }
 
-static void answers_free(answers *a)
+static inline void answers_free(answers *a)
 {
     free(a->hits);
     free(a->occ);
 }
 
-static size_t answers_hits(const answers *a)
+static inline size_t answers_hits(const answers *a)
 {
     size_t h = 0;
     for (size_t i = 0; i < a->n; i++)
@@ -446,7 +446,7 @@ static size_t answers_hits(const answers *a)
 /* Closest hit and any hit of every ray in `bvh` against the reference
  * answers: the hit records must be identical bytes (t, u, v, ng, ids), the
  * occlusion answers equal.  Also checks the single-ray calls on a sample. */
-static void diff_answers(const answers *ref, const isect_scene *bvh, const isect_ray *rays, const char *what)
+static inline void diff_answers(const answers *ref, const isect_scene *bvh, const isect_ray *rays, const char *what)
 {
     const size_t n = ref->n;
     answers got = answers_of(bvh, rays, n);
@@ -478,14 +478,14 @@ static void diff_answers(const answers *ref, const isect_scene *bvh, const isect
     answers_free(&got);
 }
 
-static void check_valid(const isect_scene *s, const char *what)
+static inline void check_valid(const isect_scene *s, const char *what)
 {
     char msg[256];
     isect_status st = isect__bvh_validate(s, msg, sizeof msg);
     CHECK_MSG(st == ISECT_OK, "%s: validator: %s", what, msg);
 }
 
-static isect_build_options bvh_opts(isect_build_quality q, unsigned leaf, unsigned threads)
+static inline isect_build_options bvh_opts(isect_build_quality q, unsigned leaf, unsigned threads)
 {
     isect_build_options o;
     isect_build_options_init(&o);
@@ -496,7 +496,7 @@ static isect_build_options bvh_opts(isect_build_quality q, unsigned leaf, unsign
     return o;
 }
 
-static isect_build_options scan_opts(void)
+static inline isect_build_options scan_opts(void)
 {
     isect_build_options o;
     isect_build_options_init(&o);

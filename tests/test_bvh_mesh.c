@@ -1,0 +1,146 @@
+/*
+ * test_bvh_mesh.c — the BVH against the scan on the shared real meshes
+ * (bunny, wuson, spider, box quads; skipped cleanly without ../shared):
+ * every quality, the binary traversal and the wide one, validator on every
+ * tree; camera rays from several viewpoints and random rays, a subset of
+ * them against the scan (byte-identical hits, equal any-hit), all of them
+ * across the BVH variants (which must agree with each other just as
+ * exactly).  A tiny gzipped-OBJ reader (v/f lines) lives here.
+ */
+#define _POSIX_C_SOURCE 200809L
+#include "test_bvh_common.h"
+
+#include <zlib.h>
+
+static bool load_obj_gz(const char *path, float **vo, size_t *nvo, uint32_t **io, size_t *nto)
+{
+    gzFile f = gzopen(path, "rb");
+    if (!f)
+        return false;
+    size_t cv = 1024, ct = 1024, nv = 0, nt = 0;
+    float *v = malloc(3 * cv * sizeof *v);
+    uint32_t *ix = malloc(3 * ct * sizeof *ix);
+    char line[4096];
+    while (gzgets(f, line, sizeof line)) {
+        if (line[0] == 'v' && line[1] == ' ') {
+            if (nv == cv)
+                v = realloc(v, 3 * (cv *= 2) * sizeof *v);
+            if (sscanf(line + 2, "%f %f %f", &v[3 * nv], &v[3 * nv + 1], &v[3 * nv + 2]) == 3)
+                nv++;
+        } else if (line[0] == 'f' && line[1] == ' ') {
+            long idx[64];
+            int k = 0;
+            char *s = line + 2;
+            while (k < 64) {
+                char *e;
+                long x = strtol(s, &e, 10);
+                if (e == s)
+                    break;
+                idx[k++] = x < 0 ? (long)nv + x : x - 1;
+                s = e;
+                while (*s && *s != ' ' && *s != '\t' && *s != '\n')
+                    s++;
+            }
+            for (int i = 2; i < k; i++) {
+                if (nt == ct)
+                    ix = realloc(ix, 3 * (ct *= 2) * sizeof *ix);
+                ix[3 * nt] = (uint32_t)idx[0];
+                ix[3 * nt + 1] = (uint32_t)idx[i - 1];
+                ix[3 * nt + 2] = (uint32_t)idx[i];
+                nt++;
+            }
+        }
+    }
+    gzclose(f);
+    for (size_t i = 0; i < 3 * nt; i++)
+        if (ix[i] >= nv)
+            ix[i] = 0;
+    *vo = v, *nvo = nv, *io = ix, *nto = nt;
+    return nt > 0;
+}
+
+static void test_mesh(const char *dir, const char *file, tu_rng *rng)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%s/scenes/%s", dir, file);
+    tscene t = {0};
+    float *v;
+    uint32_t *ix;
+    size_t nv, nt;
+    if (!load_obj_gz(path, &v, &nv, &ix, &nt)) {
+        printf("%s: not readable, skipped\n", path);
+        return;
+    }
+    t.mesh_count = 1;
+    t.verts[0] = v, t.vcount[0] = nv, t.idx[0] = ix, t.tcount[0] = nt;
+    t.order[t.ngeoms++] = 't';
+
+    isect_build_options so = scan_opts();
+    isect_scene *ref = ts_build(&t, &so);
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(ref, &st));
+    /* the scan is O(n) per ray: its subset keeps rays x triangles ~ 1e8 */
+    size_t nref = tu_scaled((size_t)(1.5e8 / (double)(nt + 1)));
+    if (nref > 6000)
+        nref = 6000;
+    size_t nall = tu_scaled(60000);
+    isect_ray *rays = malloc(nall * sizeof *rays);
+    size_t ncam = nall / 2 / 3;
+    for (int c = 0; c < 3; c++)
+        gen_camera_rays(rng, &st, rays + c * ncam, ncam);
+    gen_random_rays(rng, &st, rays + 3 * ncam, nall - 3 * ncam);
+    /* the scan subset: every k-th ray */
+    size_t step = nall / nref ? nall / nref : 1;
+    size_t nsub = (nall + step - 1) / step;
+    isect_ray *sub = malloc(nsub * sizeof *sub);
+    for (size_t i = 0; i < nsub; i++)
+        sub[i] = rays[i * step];
+    answers ref_sub = answers_of(ref, sub, nsub);
+    isect_scene_release(ref);
+
+    answers first = {0};
+    const isect_build_quality qs[3] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_FAST, ISECT_BUILD_HIGH};
+    for (int i = 0; i < 4; i++) {
+        bool binary = i < 3;
+        isect_build_options o = bvh_opts(qs[i % 3], i == 1 ? 2 : 0, 0);
+        use_binary_traversal(binary);
+        isect_scene *s = ts_build(&t, &o);
+        use_binary_traversal(false);
+        char what[128];
+        snprintf(what, sizeof what, "%s q%d %s", file, (int)qs[i % 3], binary ? "binary" : "wide");
+        check_valid(s, what);
+        isect_scene_stats bs;
+        CHECK_OK(isect_scene_get_stats(s, &bs));
+        printf("%s: %zu triangles, build %.1f ms, nodes %zu, depth %zu, SAH %.2f; %zu rays vs scan, %zu across "
+               "variants\n",
+               what, nt, 1e3 * bs.build_seconds, bs.node_count, bs.max_depth, bs.sah_cost, nsub, nall);
+        diff_answers(&ref_sub, s, sub, what);
+        if (i == 0) {
+            first = answers_of(s, rays, nall);
+            CHECK(answers_hits(&first) > 0);
+        } else {
+            diff_answers(&first, s, rays, what);
+        }
+        isect_scene_release(s);
+    }
+    answers_free(&first);
+    answers_free(&ref_sub);
+    free(sub);
+    free(rays);
+    ts_free(&t);
+}
+
+int main(void)
+{
+    const char *dir = tu_shared_dir();
+    if (!dir) {
+        printf("test_bvh_mesh: no shared directory, skipped\n");
+        return TU_SKIP;
+    }
+    tu_rng rng;
+    tu_seed(&rng, 0x3E5, 11);
+    const char *files[] = {"bunny.obj.gz", "assimp_wuson.obj.gz", "assimp_spider.obj.gz", "assimp_box_quads.obj.gz"};
+    for (size_t i = 0; i < sizeof files / sizeof files[0]; i++)
+        test_mesh(dir, files[i], &rng);
+    return tu_finish("test_bvh_mesh");
+}
