@@ -38,8 +38,23 @@ void isect_offset_ray_origin(const float p[3], const float n_in[3], float out[3]
     if (len > 0.0f && isfinite(len))
         for (int i = 0; i < 3; i++)
             n[i] = n_in[i] / len;
+    /* The paper scales each coordinate's move by that coordinate's own ulps.
+     * The error of the intersection test that may re-hit the surface scales
+     * with the largest coordinates involved, though: on Crytek Sponza's
+     * floor (y = -0.25, x and z up to 140) a move of 256 ulps of 0.25 in y
+     * (8e-6) was within the test's error and 1 secondary ray in ~27000
+     * re-hit its triangle.  So each coordinate also moves at least
+     * 256 ulps of the point's largest coordinate along n, whichever is
+     * farther; never against n, always finite. */
+    float m = fmaxf(fabsf(p[0]), fmaxf(fabsf(p[1]), fabsf(p[2])));
     for (int i = 0; i < 3; i++) {
         int32_t of = (int32_t)(int_scale * n[i]);
-        out[i] = fabsf(p[i]) < origin ? p[i] + float_scale * n[i] : add_ulps(p[i], of);
+        float o = fabsf(p[i]) < origin ? p[i] + float_scale * n[i] : add_ulps(p[i], of);
+        if (m >= origin) {
+            float a = p[i] + n[i] * (m * 0x1p-15f);
+            if (isfinite(a) && (n[i] > 0.0f ? a > o : a < o))
+                o = a;
+        }
+        out[i] = o;
     }
 }
