@@ -199,25 +199,14 @@ static inline __attribute__((always_inline)) void intersect_impl(const isect_sce
             const uint32_t c = n->index;
             const bool h0 = box_test(&nodes[c], &tr, tlo, thi, &tn0, robust);
             const bool h1 = box_test(&nodes[c + 1], &tr, tlo, thi, &tn1, robust);
-            if (h0 && h1) {
-                if (tn1 < tn0) {
-                    stack[sp].node = c;
-                    stack[sp].tn = tn0;
-                    ni = c + 1;
-                } else {
-                    stack[sp].node = c + 1;
-                    stack[sp].tn = tn1;
-                    ni = c;
-                }
-                sp++;
-                continue;
-            }
-            if (h0) {
-                ni = c;
-                continue;
-            }
-            if (h1) {
-                ni = c + 1;
+            if (h0 | h1) {
+                /* branch-free choice: the nearer hit child next, the other
+                 * one pushed (the push is undone unless both were hit) */
+                const bool second = !h0 || (h1 && tn1 < tn0);
+                ni = c + second;
+                stack[sp].node = c + !second;
+                stack[sp].tn = second ? tn0 : tn1;
+                sp += h0 & h1;
                 continue;
             }
         } else if (leaf_intersect(s, prims + n->index, n->count, r, best)) {
@@ -258,18 +247,11 @@ static inline __attribute__((always_inline)) bool occluded_impl(const isect_scen
             const uint32_t c = n->index;
             const bool h0 = box_test(&nodes[c], &tr, tlo, thi, &tn0, robust);
             const bool h1 = box_test(&nodes[c + 1], &tr, tlo, thi, &tn1, robust);
-            if (h0 && h1) {
-                const bool swap = tn1 < tn0;
-                stack[sp++] = swap ? c : c + 1;
-                ni = swap ? c + 1 : c;
-                continue;
-            }
-            if (h0) {
-                ni = c;
-                continue;
-            }
-            if (h1) {
-                ni = c + 1;
+            if (h0 | h1) {
+                const bool second = !h0 || (h1 && tn1 < tn0);
+                ni = c + second;
+                stack[sp] = c + !second;
+                sp += h0 & h1;
                 continue;
             }
         } else if (leaf_occluded(s, prims + n->index, n->count, r)) {
