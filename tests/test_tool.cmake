@@ -17,8 +17,10 @@ if(TARGET isect)
   add_test(NAME tool_trace
     COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/tool_trace.sh $<TARGET_FILE:isect>
             $<TARGET_FILE:tool_tracecheck>)
+  add_test(NAME tool_bench
+    COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/tool_bench.sh $<TARGET_FILE:isect>)
   add_test(NAME tool_readme
     COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/tool_readme.sh ${PROJECT_SOURCE_DIR}/README.md
             ${CMAKE_CURRENT_SOURCE_DIR}/test_readme_example.c)
-  set_tests_properties(tool_cli tool_render tool_trace tool_readme PROPERTIES TIMEOUT 600)
+  set_tests_properties(tool_cli tool_render tool_trace tool_bench tool_readme PROPERTIES TIMEOUT 600)
 endif()

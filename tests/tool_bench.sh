@@ -1,0 +1,30 @@
+#!/bin/sh
+# `isect bench` on the built-in scene at a tiny size: the table, the
+# machine-readable lines and the CSV (one row per set and thread count);
+# with Embree, --vs-embree must report ratios and no disagreement beyond
+# PROTOCOL.md's 1e-4.
+# usage: tool_bench.sh ISECT
+set -u
+ISECT=$1
+T=$(mktemp -d) || exit 1
+trap 'rm -rf "$T"' EXIT
+fail=0
+if ! "$ISECT" bench --size 48x40 --repeat 1 --threads 1,2 --csv "$T/b.csv" >"$T/log" 2>&1; then
+    echo "FAIL: bench"; cat "$T/log"; exit 1
+fi
+cat "$T/log"
+[ "$(grep -c '^bench scene=builtin set=' "$T/log")" -eq 6 ] || { echo "FAIL: 6 bench lines"; fail=1; }
+[ "$(wc -l <"$T/b.csv")" -eq 7 ] || { echo "FAIL: CSV header + 6 rows"; fail=1; }
+head -n 1 "$T/b.csv" | grep -q '^scene,triangles,set,threads,rays,' || { echo "FAIL: CSV header"; fail=1; }
+grep -q '^builtin,[0-9]*,primary,1,1920,' "$T/b.csv" || { echo "FAIL: primary row (48x40 = 1920 rays)"; fail=1; }
+
+if "$ISECT" bench --size 48x40 --repeat 1 --threads 2 --vs-embree --csv "$T/e.csv" >"$T/log" 2>&1; then
+    cat "$T/log"
+    awk -F, 'NR > 1 && ($11 == "" || $12 > 1e-4) { bad = 1 } END { exit bad }' "$T/e.csv" ||
+        { echo "FAIL: --vs-embree ratios / agreement"; cat "$T/e.csv"; fail=1; }
+elif grep -q "built without Embree" "$T/log"; then
+    echo "(no Embree: --vs-embree refused as it should be)"
+else
+    echo "FAIL: bench --vs-embree"; cat "$T/log"; fail=1
+fi
+exit $fail
