@@ -8,6 +8,7 @@
 
 #include <stdlib.h>
 
+#include <float.h>
 #include <time.h>
 
 isect_status isect_scene_create(isect_scene **out) { return isect_scene_create_with_allocator(NULL, out); }
@@ -171,6 +172,34 @@ static void free_valid(isect_scene *s)
     }
 }
 
+/*
+ * The watertight test works on the corners relative to the ray origin, in
+ * float, so the point it hits may lie a few ulps of the largest coordinate
+ * off the exact plane: a hit it reports can sit just outside the triangle's
+ * exact box (t = 0 on the plane y = 0 for an origin at y = 2^-24 beside
+ * corners at 8), and a box test that is exact there (a box flat in y) culls
+ * it — the BVH would miss what the scan hits (found by tests/fuzz).  The
+ * boxes the BVH is built on are padded by 8 ulps of each triangle's largest
+ * coordinate; the BVH's relative slab margin covers the ray origin's share
+ * of the error.  The scene's reported bounds stay exact.
+ */
+static void pad_triangle_refs(const isect_scene *s, isect_prim_ref *refs, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        isect_prim_ref *r = &refs[i];
+        if (s->geoms[r->geom_id].kind != ISECT_GEOM_TRIANGLES)
+            continue;
+        float m = 0.0f;
+        for (int k = 0; k < 3; k++)
+            m = fmaxf(m, fmaxf(fabsf(r->lo[k]), fabsf(r->hi[k])));
+        const float pad = m * 0x1p-21f;
+        for (int k = 0; k < 3; k++) {
+            r->lo[k] = fmaxf(r->lo[k] - pad, -FLT_MAX);
+            r->hi[k] = fminf(r->hi[k] + pad, FLT_MAX);
+        }
+    }
+}
+
 isect_status isect_scene_commit(isect_scene *s, const isect_build_options *options)
 {
     static const char *fn = "isect_scene_commit";
@@ -243,6 +272,7 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
     st->accel = o.accel;
 
     if (o.accel == ISECT_ACCEL_BVH) {
+        pad_triangle_refs(s, refs, n);
         double t0 = now_seconds();
         isect_status bs = isect__bvh_build(s, refs, n, &o);
         if (bs == ISECT_OK) {
