@@ -227,7 +227,7 @@ static void run(const char *name, const mesh *m, const isect_build_options *o, s
 
 int main(int argc, char **argv)
 {
-    size_t max_n = 4000000, nrays = 200000, scan_max = 30000;
+    size_t max_n = 4000000, nrays = 200000, scan_max = 31000;
     isect_build_options o;
     isect_build_options_init(&o);
     const char *meshes[16];

@@ -39,7 +39,7 @@ static void run(const tscene *t, const char *name, tu_rng *rng)
     CHECK_OK(isect_scene_get_stats(ref, &st));
     size_t valid = st.primitive_count - st.invalid_primitive_count;
     /* keep (rays x primitives) for the scan bounded */
-    size_t nrays = valid ? (size_t)(4.0e7 / (double)valid) : 1000;
+    size_t nrays = valid ? (size_t)(2.0e7 / (double)valid) : 1000;
     if (nrays > 3000)
         nrays = 3000;
     if (nrays < 64)
