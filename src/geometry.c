@@ -77,7 +77,7 @@ void isect__finish_hit(const isect_geometry *g, const isect_ray *ray, isect_hit 
 {
     hit->inst_id = ISECT_INVALID_ID;
     switch (g->kind) {
-    case ISECT_GEOM_TRIANGLES: isect__triangle_finish(g, hit); break;
+    case ISECT_GEOM_TRIANGLES: isect__triangle_finish(g, ray, hit); break;
     case ISECT_GEOM_SPHERES: isect__sphere_finish(g, ray, hit); break;
     case ISECT_GEOM_USER: break; /* the callback stored u, v, ng */
     }

@@ -174,7 +174,7 @@ bool isect__user_prim_intersect(const isect_geometry *g, uint32_t prim, const is
 bool isect__user_prim_occluded(const isect_geometry *g, uint32_t prim, const isect_ray_prep *r);
 
 /* Per-kind parts of isect__finish_hit. */
-void isect__triangle_finish(const isect_geometry *g, isect_hit *hit);
+void isect__triangle_finish(const isect_geometry *g, const isect_ray *ray, isect_hit *hit);
 void isect__sphere_finish(const isect_geometry *g, const isect_ray *ray, isect_hit *hit);
 
 /* After the search: compute ng (and a sphere's u, v) of the hit in *hit.

@@ -4,6 +4,8 @@
  */
 #include "internal.h"
 
+#include <float.h>
+
 isect_status isect_scene_add_triangles(isect_scene *s, const float *vertices, size_t vertex_count,
                                        size_t vertex_stride, const uint32_t *indices,
                                        size_t triangle_count, unsigned flags, uint32_t *geom_id)
@@ -154,7 +156,18 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
     return true;
 }
 
-void isect__triangle_finish(const isect_geometry *g, isect_hit *hit)
+/*
+ * Complete a triangle hit: the geometric normal, and t refined.  The
+ * watertight test decides *whether* and *which* triangle is hit, exactly and
+ * without gaps, but its t = T/det is a float sum that cancels when the
+ * triangle is large and spans the origin's depth (a ray leaving a big floor
+ * polygon near another one: 3e-4 relative error seen on Crytek Sponza).  The
+ * reported t is therefore recomputed as the ray/plane distance in double,
+ * dot(a - o, n) / dot(d, n) with n = (b - a) x (c - a), and kept inside the
+ * ray's interval.  Every accelerator finishes through here, so they still
+ * agree bit for bit.
+ */
+void isect__triangle_finish(const isect_geometry *g, const isect_ray *ray, isect_hit *hit)
 {
     const uint32_t *ix = isect__triangle(g, hit->prim_id);
     const float *a = isect__vertex(g, ix[0]), *b = isect__vertex(g, ix[1]), *c = isect__vertex(g, ix[2]);
@@ -163,4 +176,27 @@ void isect__triangle_finish(const isect_geometry *g, isect_hit *hit)
     hit->ng[0] = e1[1] * e2[2] - e1[2] * e2[1];
     hit->ng[1] = e1[2] * e2[0] - e1[0] * e2[2];
     hit->ng[2] = e1[0] * e2[1] - e1[1] * e2[0];
+
+    double d1[3], d2[3], n[3];
+    for (int i = 0; i < 3; i++) {
+        d1[i] = (double)b[i] - a[i];
+        d2[i] = (double)c[i] - a[i];
+    }
+    n[0] = d1[1] * d2[2] - d1[2] * d2[1];
+    n[1] = d1[2] * d2[0] - d1[0] * d2[2];
+    n[2] = d1[0] * d2[1] - d1[1] * d2[0];
+    double num = 0.0, den = 0.0;
+    for (int i = 0; i < 3; i++) {
+        num += ((double)a[i] - ray->org[i]) * n[i];
+        den += (double)ray->dir[i] * n[i];
+    }
+    if (den == 0.0)
+        return; /* the ray lies in the plane: keep the watertight t */
+    double t = num / den;
+    double lo = ray->tmin, hi = ray->tmax < FLT_MAX ? ray->tmax : FLT_MAX;
+    if (!(t >= lo))
+        t = lo;
+    if (!(t <= hi))
+        t = hi;
+    hit->t = (float)t;
 }

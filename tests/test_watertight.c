@@ -413,7 +413,7 @@ static long direct_rays(const mesh *m, long n, uint64_t seed)
 }
 
 /* Through the scene API: every ray hits, and the closest hit is the brute
- * force's bit for bit. */
+ * force's bit for bit (its t refined as the library refines it). */
 static long api_rays(const mesh *m, long n, isect_accel accel, uint64_t seed)
 {
     isect_scene *s;
@@ -440,6 +440,21 @@ static long api_rays(const mesh *m, long n, isect_accel accel, uint64_t seed)
         float t;
         uint32_t prim;
         bool h = brute_closest(m, &rays[i], &t, &prim, NULL);
+        if (h) {
+            /* the reported t is the watertight hit's t refined in double
+             * (isect__triangle_finish): refine the brute force's the same way */
+            isect_geometry g = {0};
+            g.kind = ISECT_GEOM_TRIANGLES;
+            g.vertices = m->v;
+            g.vertex_count = m->nv;
+            g.vertex_stride = 12;
+            g.indices = m->ix;
+            isect_hit bh = {0};
+            bh.t = t;
+            bh.prim_id = prim;
+            isect__triangle_finish(&g, &rays[i], &bh);
+            t = bh.t;
+        }
         if (h && (hits[i].t != t || hits[i].prim_id != prim)) {
             if (differ < 5)
                 fprintf(stderr, "%s: ray %ld: scene t %.9g prim %u, brute force t %.9g prim %u\n",
