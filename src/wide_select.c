@@ -7,6 +7,8 @@
  */
 #include "wide.h"
 
+#include <pthread.h>
+
 #include <stdlib.h>
 
 static bool cpu_has_avx2(void)
@@ -28,17 +30,27 @@ static bool cpu_has_avx512(void)
 #endif
 }
 
+/* Filled once: commits on several threads call this at the same time, and
+ * rewriting the list on every call was a data race (ThreadSanitizer,
+ * tests/test_tsan_stress.c). */
+static const isect_wide_kernel *kernel_list[4];
+static pthread_once_t kernel_list_once = PTHREAD_ONCE_INIT;
+
+static void fill_kernel_list(void)
+{
+    int n = 0;
+    kernel_list[n++] = &isect__wide_kernel_scalar;
+    if (cpu_has_avx2() && isect__wide_kernel_avx2.intersect)
+        kernel_list[n++] = &isect__wide_kernel_avx2;
+    if (cpu_has_avx512() && isect__wide_kernel_avx512.intersect)
+        kernel_list[n++] = &isect__wide_kernel_avx512;
+    kernel_list[n] = NULL;
+}
+
 const isect_wide_kernel *const *isect__wide_kernels_available(void)
 {
-    static const isect_wide_kernel *list[4];
-    int n = 0;
-    list[n++] = &isect__wide_kernel_scalar;
-    if (cpu_has_avx2() && isect__wide_kernel_avx2.intersect)
-        list[n++] = &isect__wide_kernel_avx2;
-    if (cpu_has_avx512() && isect__wide_kernel_avx512.intersect)
-        list[n++] = &isect__wide_kernel_avx512;
-    list[n] = NULL;
-    return list;
+    pthread_once(&kernel_list_once, fill_kernel_list);
+    return kernel_list;
 }
 
 const isect_wide_kernel *isect__wide_select_kernel(void)
