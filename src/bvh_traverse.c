@@ -18,11 +18,15 @@
  *    exact ones are.  We fold a slightly larger factor, 1 + 2^-20 (it also
  *    covers the rounding of inv * factor, four roundings in all), into the
  *    reciprocal used for the far planes.
- *  - The comparison with the ray interval uses [tmin * (1 - 2^-14),
- *    best.t * (1 + 2^-14)]: a margin of ~1000 ulps that absorbs the rounding
- *    of the primitive tests' t (a hit reported at t whose true point lies
- *    a few ulps beyond the box), so equal-t ties across leaves are seen too.
- *    A box entered exactly at best.t is visited (the comparison is <=).
+ *  - The comparison with the ray interval uses [tmin * (1 - 2^-10),
+ *    best.t * (1 + 2^-10)]: a margin that absorbs the error of the primitive
+ *    tests' own t (a hit reported at t whose true point lies beyond the box:
+ *    the watertight t = T/det cancels on large triangles spanning the
+ *    origin's depth, 3e-4 relative error was seen on Crytek Sponza), so
+ *    equal-t ties across leaves are seen too.  A box entered exactly at
+ *    best.t is visited (the comparison is <=).  This is a bound in practice,
+ *    not a proof: the watertight t error has no relative bound for a nearly
+ *    edge-on triangle (small det).
  *  - A zero direction component gives 1/d = +-inf; (p - o) * inf is then
  *    +-inf (slab fully on one side: correct) or NaN when the origin lies in
  *    the slab plane.  Every min/max is written `x < acc ? x : acc`, so a NaN
@@ -45,7 +49,7 @@
 
 #define FAR_WIDEN (1.0f + 0x1p-20f)
 #define ROBUST_K 0x1p-20f
-#define T_MARGIN 0x1p-14f
+#define T_MARGIN 0x1p-10f
 
 typedef struct trav_ray {
     float o[3];

@@ -89,12 +89,46 @@ static void test_mesh(const char *dir, const char *file, tu_rng *rng)
     for (int c = 0; c < 3; c++)
         gen_camera_rays(rng, &st, rays + c * ncam, ncam);
     gen_random_rays(rng, &st, rays + 3 * ncam, nall - 3 * ncam);
-    /* the scan subset: every k-th ray */
+    /* secondary rays: from the camera rays' hits (offset off the surface),
+     * in random directions, like the protocol's diffuse and shadow sets;
+     * they leave large triangles near others, where the watertight t
+     * cancels most */
+    {
+        isect_hit *h = malloc(ncam * sizeof *h);
+        isect_build_options go = bvh_opts(ISECT_BUILD_DEFAULT, 0, 0);
+        isect_scene *gen = ts_build(&t, &go); /* only to place the origins */
+        CHECK_OK(isect_intersect(gen, rays, h, ncam, 0));
+        isect_scene_release(gen);
+        size_t k = 3 * ncam;
+        for (size_t i = 0; i < ncam && k < nall; i++) {
+            if (h[i].geom_id == ISECT_INVALID_ID || (i % 3) != 0)
+                continue;
+            float p[3], n[3], o[3];
+            isect_hit_position(&rays[i], &h[i], p);
+            memcpy(n, h[i].ng, sizeof n);
+            float dn = n[0] * rays[i].dir[0] + n[1] * rays[i].dir[1] + n[2] * rays[i].dir[2];
+            if (dn > 0.0f)
+                n[0] = -n[0], n[1] = -n[1], n[2] = -n[2];
+            isect_offset_ray_origin(p, n, o);
+            isect_ray *r = &rays[k++];
+            memcpy(r->org, o, sizeof o);
+            tu_unit_vector(rng, r->dir);
+            if (r->dir[0] * n[0] + r->dir[1] * n[1] + r->dir[2] * n[2] < 0.0f)
+                r->dir[0] = -r->dir[0], r->dir[1] = -r->dir[1], r->dir[2] = -r->dir[2];
+            r->tmin = 0.0f;
+            r->tmax = (k % 2) ? INFINITY : 0.5f * (st.bounds_upper[0] - st.bounds_lower[0]);
+        }
+        free(h);
+    }
+    /* the scan subset: every k-th ray, plus the secondary rays' share twice */
     size_t step = nall / nref ? nall / nref : 1;
     size_t nsub = (nall + step - 1) / step;
-    isect_ray *sub = malloc(nsub * sizeof *sub);
+    isect_ray *sub = malloc(2 * nsub * sizeof *sub);
     for (size_t i = 0; i < nsub; i++)
         sub[i] = rays[i * step];
+    for (size_t i = 0; i < nsub / 2 && 3 * ncam + i * step + 1 < nall; i++)
+        sub[nsub + i] = rays[3 * ncam + i * step + 1];
+    nsub += nsub / 2;
     answers ref_sub = answers_of(ref, sub, nsub);
     isect_scene_release(ref);
 
@@ -139,7 +173,8 @@ int main(void)
     }
     tu_rng rng;
     tu_seed(&rng, 0x3E5, 11);
-    const char *files[] = {"bunny.obj.gz", "assimp_wuson.obj.gz", "assimp_spider.obj.gz", "assimp_box_quads.obj.gz"};
+    const char *files[] = {"bunny.obj.gz", "assimp_wuson.obj.gz", "assimp_spider.obj.gz", "assimp_box_quads.obj.gz",
+                           "crytek_sponza.obj.gz"};
     for (size_t i = 0; i < sizeof files / sizeof files[0]; i++)
         test_mesh(dir, files[i], &rng);
     return tu_finish("test_bvh_mesh");
