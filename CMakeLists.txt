@@ -28,9 +28,9 @@ add_library(isect_objects OBJECT ${ISECT_LIB_SOURCES})
 # The SIMD kernels are compiled for their instruction set; wide_select.c
 # calls them only on a CPU that has it.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
-  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/wide_avx2.c PROPERTIES COMPILE_OPTIONS "-mavx2")
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/wide_avx2.c PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/wide_avx512.c PROPERTIES
-    COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw")
+    COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mfma")
 endif()
 target_include_directories(isect_objects PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_options(isect_objects PRIVATE -fvisibility=hidden)

@@ -175,6 +175,9 @@ bool isect__user_prim_occluded(const isect_geometry *g, uint32_t prim, const ise
 
 /* Per-kind parts of isect__finish_hit. */
 void isect__triangle_finish(const isect_geometry *g, const isect_ray *ray, isect_hit *hit);
+/* The same from the triangle's corners (ng and the refined t). */
+void isect__triangle_complete(const float a[3], const float b[3], const float c[3],
+                              const isect_ray *ray, isect_hit *hit);
 void isect__sphere_finish(const isect_geometry *g, const isect_ray *ray, isect_hit *hit);
 
 /* After the search: compute ng (and a sphere's u, v) of the hit in *hit.

@@ -27,8 +27,9 @@ static void intersect_one(const isect_scene *s, const isect_ray *ray, isect_hit 
     if (!isect__prepare_ray(ray, &r))
         return;
     hit->t = r.ray.tmax; /* the prepared (finite) end of the segment */
+    bool completed = false;
     if (s->wide)
-        s->kernel->intersect(s, s->wide, &r, hit);
+        completed = s->kernel->intersect(s, s->wide, &r, hit);
     else if (s->options.accel == ISECT_ACCEL_SCAN)
         isect__scan_intersect(s, &r, hit);
     else
@@ -37,7 +38,10 @@ static void intersect_one(const isect_scene *s, const isect_ray *ray, isect_hit 
         hit->t = INFINITY;
         return;
     }
-    isect__finish_hit(&s->geoms[hit->geom_id], ray, hit);
+    if (completed)
+        hit->inst_id = ISECT_INVALID_ID;
+    else
+        isect__finish_hit(&s->geoms[hit->geom_id], ray, hit);
 }
 
 static bool occluded_one(const isect_scene *s, const isect_ray *ray)

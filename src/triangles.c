@@ -165,12 +165,19 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
  * reported t is therefore recomputed as the ray/plane distance in double,
  * dot(a - o, n) / dot(d, n) with n = (b - a) x (c - a), and kept inside the
  * ray's interval.  Every accelerator finishes through here, so they still
- * agree bit for bit.
+ * agree bit for bit (the wide kernels complete from their copies of the
+ * corners, which are the same floats).
  */
 void isect__triangle_finish(const isect_geometry *g, const isect_ray *ray, isect_hit *hit)
 {
     const uint32_t *ix = isect__triangle(g, hit->prim_id);
-    const float *a = isect__vertex(g, ix[0]), *b = isect__vertex(g, ix[1]), *c = isect__vertex(g, ix[2]);
+    isect__triangle_complete(isect__vertex(g, ix[0]), isect__vertex(g, ix[1]), isect__vertex(g, ix[2]),
+                             ray, hit);
+}
+
+void isect__triangle_complete(const float a[3], const float b[3], const float c[3],
+                              const isect_ray *ray, isect_hit *hit)
+{
     float e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
     float e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
     hit->ng[0] = e1[1] * e2[2] - e1[2] * e2[1];

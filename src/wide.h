@@ -53,6 +53,7 @@ typedef struct isect_wide_bvh {
     uint32_t root;       /* a child reference: the root may be a leaf */
     uint32_t root_aux;
     float root_lo[3], root_hi[3];
+    float max_abs;       /* largest |coordinate| of the root box */
     size_t max_depth;
 } isect_wide_bvh;
 
@@ -79,10 +80,13 @@ void isect__wide_release(const isect_scene *s, isect_wide_bvh *w);
 struct isect_bvh;
 isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *b, isect_wide_bvh *w);
 
-/* The kernels.  Each finds the same hit as the scan (same t bits, ids). */
+/* The kernels.  Each finds the same hit as the scan (same t bits, ids).
+ * intersect returns true when it also completed the hit (a triangle: ng and
+ * the refined t, from the leaf block's corners, which saves the caller a
+ * trip to the index and vertex buffers); otherwise the caller finishes it. */
 typedef struct isect_wide_kernel {
     const char *name;
-    void (*intersect)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
+    bool (*intersect)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
                       isect_hit *best);
     bool (*occluded)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r);
 } isect_wide_kernel;
@@ -121,16 +125,30 @@ static inline void isect__box_prep(const isect_ray_prep *r, isect_box_prep *b)
 
 /* Lane-order-independent choice among candidate hits: the helper every
  * kernel uses to merge a candidate (t, u, v, geom, prim) into *best. */
-static inline void isect__take_if_closer(isect_hit *best, float t, float u, float v, uint32_t geom,
+static inline bool isect__take_if_closer(isect_hit *best, float t, float u, float v, uint32_t geom,
                                          uint32_t prim)
 {
-    if (isect__closer(t, geom, prim, best)) {
-        best->t = t;
-        best->u = u;
-        best->v = v;
-        best->geom_id = geom;
-        best->prim_id = prim;
+    if (!isect__closer(t, geom, prim, best))
+        return false;
+    best->t = t;
+    best->u = u;
+    best->v = v;
+    best->geom_id = geom;
+    best->prim_id = prim;
+    return true;
+}
+
+/* Complete a hit found in lane l of triangle block bl. */
+static inline void isect__complete_from_block(const isect_block8 *bl, int l, const isect_ray *ray,
+                                              isect_hit *hit)
+{
+    float a[3], b[3], c[3];
+    for (int k = 0; k < 3; k++) {
+        a[k] = bl->v[0][k][l];
+        b[k] = bl->v[1][k][l];
+        c[k] = bl->v[2][k][l];
     }
+    isect__triangle_complete(a, b, c, ray, hit);
 }
 
 #endif /* ISECT_WIDE_H */

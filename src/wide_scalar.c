@@ -44,8 +44,15 @@ static void corners(const isect_block8 *bl, int l, float a[3], float b[3], float
     }
 }
 
+/* Where the best hit so far came from: a triangle block lane (completed by
+ * the kernel) or NULL (a generic primitive, completed by the caller). */
+typedef struct best_source {
+    const isect_block8 *block;
+    int lane;
+} best_source;
+
 static void leaf_intersect(const isect_scene *s, const isect_wide_bvh *w, uint32_t first,
-                           uint32_t aux, const isect_ray_prep *r, isect_hit *best)
+                           uint32_t aux, const isect_ray_prep *r, isect_hit *best, best_source *src)
 {
     uint32_t ntri = aux & 0xFF, ngen = (aux >> 8) & 0xFF;
     for (uint32_t k = 0; k < ntri + ngen; k++) {
@@ -56,10 +63,11 @@ static void leaf_intersect(const isect_scene *s, const isect_wide_bvh *w, uint32
             if (k < ntri) {
                 float a[3], b[3], c[3], t, u, v;
                 corners(bl, l, a, b, c);
-                if (isect__triangle_watertight(r, a, b, c, r->ray.tmin, best->t, &t, &u, &v))
-                    isect__take_if_closer(best, t, u, v, bl->geom_id[l], bl->prim_id[l]);
-            } else {
-                isect__prim_intersect(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r, best);
+                if (isect__triangle_watertight(r, a, b, c, r->ray.tmin, best->t, &t, &u, &v) &&
+                    isect__take_if_closer(best, t, u, v, bl->geom_id[l], bl->prim_id[l]))
+                    *src = (best_source){bl, l};
+            } else if (isect__prim_intersect(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r, best)) {
+                *src = (best_source){NULL, 0};
             }
         }
     }
@@ -91,11 +99,12 @@ static bool leaf_occluded(const isect_scene *s, const isect_wide_bvh *w, uint32_
  * bounds the depth (ISECT_WIDE_MAX_DEPTH in wide_build.c). */
 #define STACK_SIZE (7 * 64 + 8)
 
-static void scalar_intersect(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
+static bool scalar_intersect(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
                              isect_hit *best)
 {
     if (w->root == ISECT_CHILD_EMPTY)
-        return;
+        return false;
+    best_source src = {NULL, 0};
     isect_box_prep b;
     isect__box_prep(r, &b);
     stack_entry stack[STACK_SIZE];
@@ -106,7 +115,7 @@ static void scalar_intersect(const isect_scene *s, const isect_wide_bvh *w, cons
         if (e.tnear > best->t)
             continue;
         if (e.ref & ISECT_CHILD_LEAF) {
-            leaf_intersect(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, best);
+            leaf_intersect(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, best, &src);
             continue;
         }
         const isect_node8 *n = &w->nodes[e.ref];
@@ -127,6 +136,10 @@ static void scalar_intersect(const isect_scene *s, const isect_wide_bvh *w, cons
         for (int i = 0; i < nh; i++)
             stack[sp++] = hits[i];
     }
+    if (!src.block)
+        return false;
+    isect__complete_from_block(src.block, src.lane, &r->ray, best);
+    return true;
 }
 
 static bool scalar_occluded(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r)

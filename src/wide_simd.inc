@@ -19,12 +19,15 @@ typedef struct simd_ray {
     __m256 inv[3];     /* 1/dir */
     int near_off[3];   /* float offset of the near plane array in a node */
     int far_off[3];
+    /* the fast box test (see node_test_fast): t = b * inv' - oi' */
+    __m256 inv_near[3], oi_near[3], inv_far[3], oi_far[3];
+    bool fast;
     /* leaf test, in the ray's permuted axes */
     __m256 okx, oky, okz, Sx, Sy, Sz;
     int kx, ky, kz;
 } simd_ray;
 
-static inline void simd_ray_init(const isect_ray_prep *r, simd_ray *q)
+static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *w, simd_ray *q)
 {
     for (int a = 0; a < 3; a++) {
         float inv = 1.0f / r->ray.dir[a];
@@ -34,6 +37,31 @@ static inline void simd_ray_init(const isect_ray_prep *r, simd_ray *q)
         q->near_off[a] = 16 * a + (hi_first ? 8 : 0);
         q->far_off[a] = 16 * a + (hi_first ? 0 : 8);
     }
+    /*
+     * The fast box test computes a slab distance with one FMA,
+     * t = fma(b, inv, -o*inv).  Against the exact (b - o)/d its error is at
+     * most 3u|t| + 2u|o/d| (u = 2^-24: the roundings of 1/d, of the
+     * constants and of the FMA).  The constants below move every near
+     * distance down and every far distance up by 8u|t| + 8u|o/d|, which
+     * covers it with room to spare, so the test stays conservative (Ize
+     * 2013).  Negative near distances are only wrong in the safe direction
+     * once clamped by tmin >= 0, hence the conditions: tmin >= 0, and
+     * magnitudes small enough (< 1e18) that no product overflows or meets
+     * 0 * inf.  Other rays take the exact sub-then-multiply test.
+     */
+    bool fast = r->ray.tmin >= 0.0f && w->max_abs < 1e18f;
+    for (int a = 0; a < 3; a++) {
+        double inv = 1.0 / (double)r->ray.dir[a];
+        double o = r->ray.org[a];
+        if (!(fabs(inv) < 1e18) || !(fabs(o) < 1e18))
+            fast = false;
+        double oi = o * inv, slack = 0x1p-21 * fabs(oi);
+        q->inv_near[a] = _mm256_set1_ps((float)(inv * (1.0 - 0x1p-21)));
+        q->oi_near[a] = _mm256_set1_ps((float)(oi * (1.0 - 0x1p-21) + slack));
+        q->inv_far[a] = _mm256_set1_ps((float)(inv * (1.0 + 0x1p-21)));
+        q->oi_far[a] = _mm256_set1_ps((float)(oi * (1.0 + 0x1p-21) - slack));
+    }
+    q->fast = fast;
     q->kx = r->kx;
     q->ky = r->ky;
     q->kz = r->kz;
@@ -63,6 +91,22 @@ static inline unsigned node_test(const isect_node8 *n, const simd_ray *q, __m256
     const __m256 down = _mm256_set1_ps(1.0f - ISECT_SLAB_MARGIN);
     tnear = _mm256_mul_ps(tnear, _mm256_blendv_ps(down, up, tnear));
     tfar = _mm256_mul_ps(tfar, _mm256_blendv_ps(up, down, tfar));
+    *tnear_out = tnear;
+    return (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(tnear, tfar, _CMP_LE_OQ));
+}
+
+/* The same with one FMA per slab (valid when q->fast; see simd_ray_init). */
+static inline unsigned node_test_fast(const isect_node8 *n, const simd_ray *q, __m256 tmin, __m256 tmax,
+                                      __m256 *tnear_out)
+{
+    const float *base = (const float *)n;
+    __m256 tn[3], tf[3];
+    for (int a = 0; a < 3; a++) {
+        tn[a] = _mm256_fmsub_ps(_mm256_load_ps(base + q->near_off[a]), q->inv_near[a], q->oi_near[a]);
+        tf[a] = _mm256_fmsub_ps(_mm256_load_ps(base + q->far_off[a]), q->inv_far[a], q->oi_far[a]);
+    }
+    __m256 tnear = _mm256_max_ps(_mm256_max_ps(tn[0], tn[1]), _mm256_max_ps(tn[2], tmin));
+    __m256 tfar = _mm256_min_ps(_mm256_min_ps(tf[0], tf[1]), _mm256_min_ps(tf[2], tmax));
     *tnear_out = tnear;
     return (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(tnear, tfar, _CMP_LE_OQ));
 }
@@ -140,8 +184,16 @@ static inline unsigned tri_block_test(const isect_block8 *bl, const simd_ray *q,
     return mask;
 }
 
+/* Where the best hit so far came from: a triangle block lane (completed by
+ * the kernel) or NULL (a generic primitive, completed by the caller). */
+typedef struct best_source {
+    const isect_block8 *block;
+    int lane;
+} best_source;
+
 static void leaf_intersect(const isect_scene *s, const isect_wide_bvh *w, uint32_t first,
-                           uint32_t aux, const isect_ray_prep *r, const simd_ray *q, isect_hit *best)
+                           uint32_t aux, const isect_ray_prep *r, const simd_ray *q, isect_hit *best,
+                           best_source *src)
 {
     uint32_t ntri = aux & 0xFF, ngen = (aux >> 8) & 0xFF;
     const __m256 tmin = _mm256_set1_ps(r->ray.tmin);
@@ -157,13 +209,15 @@ static void leaf_intersect(const isect_scene *s, const isect_wide_bvh *w, uint32
         _mm256_storeu_ps(vs, v);
         for (; mask; mask &= mask - 1) {
             int l = __builtin_ctz(mask);
-            isect__take_if_closer(best, ts[l], us[l], vs[l], bl->geom_id[l], bl->prim_id[l]);
+            if (isect__take_if_closer(best, ts[l], us[l], vs[l], bl->geom_id[l], bl->prim_id[l]))
+                *src = (best_source){bl, l};
         }
     }
     for (uint32_t k = ntri; k < ntri + ngen; k++) {
         const isect_block8 *bl = &w->blocks[first + k];
         for (int l = 0; l < ISECT_WIDE && bl->geom_id[l] != ISECT_INVALID_ID; l++)
-            isect__prim_intersect(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r, best);
+            if (isect__prim_intersect(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r, best))
+                *src = (best_source){NULL, 0};
     }
 }
 
@@ -186,13 +240,11 @@ static bool leaf_occluded(const isect_scene *s, const isect_wide_bvh *w, uint32_
     return false;
 }
 
-static void simd_intersect(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
-                           isect_hit *best)
+static inline __attribute__((always_inline)) bool
+intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray q,
+               isect_hit *best, const bool fast)
 {
-    if (w->root == ISECT_CHILD_EMPTY)
-        return;
-    simd_ray q;
-    simd_ray_init(r, &q);
+    best_source src = {NULL, 0};
     const __m256 tmin = _mm256_set1_ps(r->ray.tmin);
     stack_entry stack[STACK_SIZE];
     int sp = 0;
@@ -205,7 +257,8 @@ static void simd_intersect(const isect_scene *s, const isect_wide_bvh *w, const 
         while (!(e.ref & ISECT_CHILD_LEAF)) {
             const isect_node8 *n = &w->nodes[e.ref];
             __m256 tn;
-            unsigned mask = node_test(n, &q, tmin, _mm256_set1_ps(best->t), &tn);
+            unsigned mask = fast ? node_test_fast(n, &q, tmin, _mm256_set1_ps(best->t), &tn)
+                                 : node_test(n, &q, tmin, _mm256_set1_ps(best->t), &tn);
             if (mask == 0)
                 goto next;
             float tns[8];
@@ -231,17 +284,29 @@ static void simd_intersect(const isect_scene *s, const isect_wide_bvh *w, const 
             }
             e = stack[--sp];
         }
-        leaf_intersect(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, &q, best);
+        leaf_intersect(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, &q, best, &src);
     next:;
     }
+    if (!src.block)
+        return false;
+    isect__complete_from_block(src.block, src.lane, &r->ray, best);
+    return true;
 }
 
-static bool simd_occluded(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r)
+static bool simd_intersect(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
+                           isect_hit *best)
 {
     if (w->root == ISECT_CHILD_EMPTY)
         return false;
     simd_ray q;
-    simd_ray_init(r, &q);
+    simd_ray_init(r, w, &q);
+    return q.fast ? intersect_impl(s, w, r, q, best, true) : intersect_impl(s, w, r, q, best, false);
+}
+
+static inline __attribute__((always_inline)) bool
+occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray q,
+              const bool fast)
+{
     const __m256 tmin = _mm256_set1_ps(r->ray.tmin), tmax = _mm256_set1_ps(r->ray.tmax);
     stack_entry stack[STACK_SIZE];
     int sp = 0;
@@ -251,7 +316,7 @@ static bool simd_occluded(const isect_scene *s, const isect_wide_bvh *w, const i
         while (!(e.ref & ISECT_CHILD_LEAF)) {
             const isect_node8 *n = &w->nodes[e.ref];
             __m256 tn;
-            unsigned mask = node_test(n, &q, tmin, tmax, &tn);
+            unsigned mask = fast ? node_test_fast(n, &q, tmin, tmax, &tn) : node_test(n, &q, tmin, tmax, &tn);
             if (mask == 0)
                 goto next;
             int i = __builtin_ctz(mask);
@@ -266,6 +331,15 @@ static bool simd_occluded(const isect_scene *s, const isect_wide_bvh *w, const i
     next:;
     }
     return false;
+}
+
+static bool simd_occluded(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r)
+{
+    if (w->root == ISECT_CHILD_EMPTY)
+        return false;
+    simd_ray q;
+    simd_ray_init(r, w, &q);
+    return q.fast ? occluded_impl(s, w, r, q, true) : occluded_impl(s, w, r, q, false);
 }
 
 const isect_wide_kernel WIDE_KERNEL_SYMBOL = {WIDE_KERNEL_NAME, simd_intersect, simd_occluded};
