@@ -28,6 +28,7 @@
  * every ratio is taken as 1.
  */
 #include "bvh.h"
+#include "wide.h"
 
 #include <float.h>
 #include <stdio.h>
@@ -834,6 +835,8 @@ isect_status isect__bvh_validate(const isect_scene *s, char *msg, size_t msg_siz
 {
     if (msg && msg_size)
         msg[0] = '\0';
+    if (s && s->committed && s->options.accel == ISECT_ACCEL_BVH && !s->bvh && s->wide)
+        return isect__wide_validate(s, msg, msg_size); /* the binary tree was collapsed and freed */
     if (!s || !s->committed || s->options.accel != ISECT_ACCEL_BVH || !s->bvh)
         return vfail(msg, msg_size, "not a committed BVH scene");
     const struct isect_bvh *bvh = s->bvh;

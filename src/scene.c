@@ -65,8 +65,11 @@ static isect_status build_wide(isect_scene *s)
         return st;
     }
     s->kernel = isect__wide_select_kernel();
-    s->stats.accel_bytes += sizeof *s->wide + s->wide->node_count * sizeof(isect_node8) +
-                            s->wide->block_count * sizeof(isect_block8);
+    /* queries use only the wide tree: free the binary one (the statistics
+     * other than the byte count still describe the binary SAH tree) */
+    isect__bvh_release(s);
+    s->stats.accel_bytes = sizeof *s->wide + s->wide->node_count * sizeof(isect_node8) +
+                           s->wide->block_count * sizeof(isect_block8);
     return ISECT_OK;
 }
 

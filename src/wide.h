@@ -76,6 +76,11 @@ typedef struct isect_bvh2_view {
  * scene's allocator).  On failure *w is empty and the status says why. */
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w);
 void isect__wide_release(const isect_scene *s, isect_wide_bvh *w);
+/* Check the wide tree of a committed scene (the counterpart of
+ * isect__bvh_validate): every valid primitive in exactly one block lane,
+ * blocks of the right kind with exact corner copies, every primitive inside
+ * its leaf's box, every child box inside its parent's, depth bounded. */
+isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t msg_size);
 /* The same for the binary tree of bvh_build.c. */
 struct isect_bvh;
 isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *b, isect_wide_bvh *w);
