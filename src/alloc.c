@@ -6,13 +6,28 @@
 #include "internal.h"
 
 #include <stdlib.h>
+#include <sys/mman.h>
+
+/* Blocks this big are 2 MiB aligned and marked for transparent huge pages:
+ * a build touches every page of its arrays once, and on a VM the first-touch
+ * fault of each 4 KiB page was a fifth of the build time. */
+#define HUGE_BLOCK ((size_t)8 << 20)
+#define HUGE_PAGE ((size_t)2 << 20)
 
 static void *default_aligned_alloc(void *user, size_t alignment, size_t size)
 {
     (void)user;
     void *p = NULL;
-    if (posix_memalign(&p, alignment < sizeof(void *) ? sizeof(void *) : alignment, size) != 0)
+    if (alignment < sizeof(void *))
+        alignment = sizeof(void *);
+    if (size >= HUGE_BLOCK && alignment < HUGE_PAGE)
+        alignment = HUGE_PAGE;
+    if (posix_memalign(&p, alignment, size) != 0)
         return NULL;
+#ifdef MADV_HUGEPAGE
+    if (size >= HUGE_BLOCK)
+        madvise(p, size & ~(HUGE_PAGE - 1), MADV_HUGEPAGE); /* a hint: failure is harmless */
+#endif
     return p;
 }
 

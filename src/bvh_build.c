@@ -201,6 +201,74 @@ static void bin_clear(bin *bins, unsigned nb)
     }
 }
 
+#if defined(__SSE2__)
+/*
+ * Binning with SSE: one reference's box and centroid as 4-lane vectors, its
+ * bin on all three axes at once, and the bins' boxes grown with min/max
+ * (lane 3 is padding).  The centroid and bin arithmetic are the float
+ * operations of ref_centroid and bin_of, so every reference lands in the
+ * bin the partition step will compute for it.
+ */
+#include <emmintrin.h>
+
+static void bin_refs(const isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs, bin *bins)
+{
+    const unsigned nb = bs->nb;
+    __m128 blo[3][MAX_BINS], bhi[3][MAX_BINS], clo[3][MAX_BINS], chi[3][MAX_BINS];
+    uint32_t cnt[3][MAX_BINS];
+    const __m128 pinf = _mm_set1_ps(INFINITY), ninf = _mm_set1_ps(-INFINITY);
+    for (int a = 0; a < 3; a++)
+        for (unsigned i = 0; i < nb; i++) {
+            blo[a][i] = clo[a][i] = pinf;
+            bhi[a][i] = chi[a][i] = ninf;
+            cnt[a][i] = 0;
+        }
+    const __m128 half = _mm_set1_ps(0.5f), lim = _mm_set1_ps(FLT_MAX / 2);
+    const __m128 nlim = _mm_set1_ps(-FLT_MAX / 2), zero = _mm_setzero_ps();
+    const __m128 top = _mm_set1_ps((float)(nb - 1));
+    const __m128 lo0 = _mm_setr_ps(bs->lo[0], bs->lo[1], bs->lo[2], 0.0f);
+    const __m128 sc = _mm_setr_ps(bs->scale[0], bs->scale[1], bs->scale[2], 0.0f);
+    for (size_t i = begin; i < end; i++) {
+        const isect_prim_ref *r = &refs[i];
+        __m128 lo = _mm_loadu_ps(r->lo), hi = _mm_loadu_ps(r->hi); /* lane 3: an id, unused */
+        __m128 cl = _mm_min_ps(_mm_max_ps(lo, nlim), lim), ch = _mm_min_ps(_mm_max_ps(hi, nlim), lim);
+        __m128 c = _mm_add_ps(_mm_mul_ps(half, cl), _mm_mul_ps(half, ch));
+        __m128 f = _mm_mul_ps(_mm_sub_ps(c, lo0), sc);
+        f = _mm_min_ps(_mm_max_ps(f, zero), top); /* NaN -> 0, as in bin_of */
+        int idx[4];
+        _mm_storeu_si128((__m128i *)idx, _mm_cvttps_epi32(f));
+        for (int a = 0; a < 3; a++) {
+            unsigned k = (unsigned)idx[a];
+            blo[a][k] = _mm_min_ps(blo[a][k], lo);
+            bhi[a][k] = _mm_max_ps(bhi[a][k], hi);
+            clo[a][k] = _mm_min_ps(clo[a][k], c);
+            chi[a][k] = _mm_max_ps(chi[a][k], c);
+            cnt[a][k]++;
+        }
+    }
+    for (int a = 0; a < 3; a++) {
+        if (!bs->active[a])
+            continue;
+        for (unsigned k = 0; k < nb; k++) {
+            bin *b = &bins[a * nb + k];
+            float t[4];
+            b->n += cnt[a][k];
+            _mm_storeu_ps(t, blo[a][k]);
+            for (int j = 0; j < 3; j++)
+                b->b.lo[j] = t[j] < b->b.lo[j] ? t[j] : b->b.lo[j];
+            _mm_storeu_ps(t, bhi[a][k]);
+            for (int j = 0; j < 3; j++)
+                b->b.hi[j] = t[j] > b->b.hi[j] ? t[j] : b->b.hi[j];
+            _mm_storeu_ps(t, clo[a][k]);
+            for (int j = 0; j < 3; j++)
+                b->c.lo[j] = t[j] < b->c.lo[j] ? t[j] : b->c.lo[j];
+            _mm_storeu_ps(t, chi[a][k]);
+            for (int j = 0; j < 3; j++)
+                b->c.hi[j] = t[j] > b->c.hi[j] ? t[j] : b->c.hi[j];
+        }
+    }
+}
+#else
 static void bin_refs(const isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs, bin *bins)
 {
     const unsigned nb = bs->nb;
@@ -218,6 +286,7 @@ static void bin_refs(const isect_prim_ref *refs, size_t begin, size_t end, const
         }
     }
 }
+#endif
 
 typedef struct par_bin_job {
     const isect_prim_ref *refs;
