@@ -320,11 +320,34 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
             if (mask == 0)
                 goto next;
             int i = __builtin_ctz(mask);
-            e = (stack_entry){n->child[i], n->aux[i], 0.0f};
-            for (mask &= mask - 1; mask; mask &= mask - 1) {
-                i = __builtin_ctz(mask);
-                stack[sp++] = (stack_entry){n->child[i], n->aux[i], 0.0f};
+            mask &= mask - 1;
+            if (mask == 0) {
+                e = (stack_entry){n->child[i], n->aux[i], 0.0f};
+                continue;
             }
+            /*
+             * Several children: farthest first.  A shadow ray starts on a
+             * surface, and the boxes it enters first mostly hold that surface
+             * and its neighbours, which cannot block it; the far boxes, toward
+             * the light, find a blocker sooner.  Measured: +24% on Crytek
+             * Sponza's shadow rays against lane order, bunny and dragon
+             * unchanged (BENCHMARKS.md); nearest first was 40% slower.
+             */
+            float tns[8];
+            _mm256_storeu_ps(tns, tn);
+            int base = sp;
+            stack[sp++] = (stack_entry){n->child[i], n->aux[i], tns[i]};
+            for (; mask; mask &= mask - 1) {
+                i = __builtin_ctz(mask);
+                stack_entry c = {n->child[i], n->aux[i], tns[i]};
+                int j = sp++;
+                while (j > base && stack[j - 1].tnear > c.tnear) {
+                    stack[j] = stack[j - 1];
+                    j--;
+                }
+                stack[j] = c;
+            }
+            e = stack[--sp];
         }
         if (leaf_occluded(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, &q))
             return true;
