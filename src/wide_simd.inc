@@ -29,37 +29,33 @@ typedef struct simd_ray {
 
 static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *w, simd_ray *q)
 {
+    /*
+     * The fast box test computes a slab distance with one FMA,
+     * t = fma(b, inv', -oi').  Against the exact (b - o)/d its error is at
+     * most 3u|t| + 4u|o/d| (u = 2^-24: the roundings of 1/d, of the float
+     * constants below and of the FMA).  The constants move every near
+     * distance down and every far distance up by 8u|t| + 8u|o/d|, which
+     * covers it, so the test stays conservative (Ize 2013).  Negative near
+     * distances are only wrong in the safe direction once clamped by
+     * tmin >= 0, hence the conditions: tmin >= 0, and magnitudes small
+     * enough (< 1e18) that no product overflows or meets 0 * inf.  Other
+     * rays take the exact sub-then-multiply test (node_test).
+     */
+    const float k = 0x1p-21f;
+    bool fast = r->ray.tmin >= 0.0f && w->max_abs < 1e18f;
     for (int a = 0; a < 3; a++) {
-        float inv = 1.0f / r->ray.dir[a];
-        q->org[a] = _mm256_set1_ps(r->ray.org[a]);
+        const float inv = 1.0f / r->ray.dir[a], o = r->ray.org[a];
+        q->org[a] = _mm256_set1_ps(o);
         q->inv[a] = _mm256_set1_ps(inv);
         int hi_first = signbit(inv) != 0;
         q->near_off[a] = 16 * a + (hi_first ? 8 : 0);
         q->far_off[a] = 16 * a + (hi_first ? 0 : 8);
-    }
-    /*
-     * The fast box test computes a slab distance with one FMA,
-     * t = fma(b, inv, -o*inv).  Against the exact (b - o)/d its error is at
-     * most 3u|t| + 2u|o/d| (u = 2^-24: the roundings of 1/d, of the
-     * constants and of the FMA).  The constants below move every near
-     * distance down and every far distance up by 8u|t| + 8u|o/d|, which
-     * covers it with room to spare, so the test stays conservative (Ize
-     * 2013).  Negative near distances are only wrong in the safe direction
-     * once clamped by tmin >= 0, hence the conditions: tmin >= 0, and
-     * magnitudes small enough (< 1e18) that no product overflows or meets
-     * 0 * inf.  Other rays take the exact sub-then-multiply test.
-     */
-    bool fast = r->ray.tmin >= 0.0f && w->max_abs < 1e18f;
-    for (int a = 0; a < 3; a++) {
-        double inv = 1.0 / (double)r->ray.dir[a];
-        double o = r->ray.org[a];
-        if (!(fabs(inv) < 1e18) || !(fabs(o) < 1e18))
-            fast = false;
-        double oi = o * inv, slack = 0x1p-21 * fabs(oi);
-        q->inv_near[a] = _mm256_set1_ps((float)(inv * (1.0 - 0x1p-21)));
-        q->oi_near[a] = _mm256_set1_ps((float)(oi * (1.0 - 0x1p-21) + slack));
-        q->inv_far[a] = _mm256_set1_ps((float)(inv * (1.0 + 0x1p-21)));
-        q->oi_far[a] = _mm256_set1_ps((float)(oi * (1.0 + 0x1p-21) - slack));
+        fast &= fabsf(inv) < 1e18f && fabsf(o) < 1e18f;
+        const float oi = o * inv, slack = k * fabsf(oi);
+        q->inv_near[a] = _mm256_set1_ps(inv * (1.0f - k));
+        q->oi_near[a] = _mm256_set1_ps(oi * (1.0f - k) + slack);
+        q->inv_far[a] = _mm256_set1_ps(inv * (1.0f + k));
+        q->oi_far[a] = _mm256_set1_ps(oi * (1.0f + k) - slack);
     }
     q->fast = fast;
     q->kx = r->kx;
