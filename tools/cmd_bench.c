@@ -338,10 +338,11 @@ static int bench_scene(const char *path, const bench_opts *o)
                    "mrays_per_s=%.4f",
                    name, s->name, T, s->n, build_ms, bpt, mi);
             if (emb)
-                printf(" embree_build_ms=%.3f embree_mrays_per_s=%.4f ratio=%.4f disagree=%zu "
-                       "disagree_frac=%.3g hitmiss=%zu prim_far=%zu t_out=%zu",
-                       emb_build_ms, me, ratio, cs.disagree, (double)cs.disagree / (double)s->n,
-                       cs.hitmiss, cs.prim_far, cs.t_out);
+                printf(" embree_build_ms=%.3f embree_bytes_per_tri=%.2f embree_mrays_per_s=%.4f ratio=%.4f "
+                       "disagree=%zu disagree_frac=%.3g hitmiss=%zu prim_far=%zu t_out=%zu",
+                       emb_build_ms, (double)tool_embree_bvh_bytes(emb) / (double)mesh.triangle_count, me,
+                       ratio, cs.disagree, (double)cs.disagree / (double)s->n, cs.hitmiss, cs.prim_far,
+                       cs.t_out);
             printf("\n");
             if (o->csv) {
                 fprintf(o->csv, "%s,%zu,%s,%u,%zu,%.3f,%.2f,%.4f,", name, mesh.triangle_count,

@@ -82,5 +82,8 @@ tool_embree *tool_embree_create(const struct tool_mesh *m, unsigned threads, dou
 double tool_embree_pass(tool_embree *e, const struct isect_ray *rays, struct tool_hit16 *hits,
                         size_t n, bool occluded, unsigned threads);
 void tool_embree_release(tool_embree *e);
+/* Bytes Embree allocated in rtcCommitScene and kept (its BVH), from its
+ * memory monitor; 0 without Embree. */
+long long tool_embree_bvh_bytes(const tool_embree *e);
 
 #endif

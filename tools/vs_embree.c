@@ -23,9 +23,22 @@
 struct tool_embree {
     RTCDevice device;
     RTCScene scene;
+    _Atomic long long bytes; /* Embree's allocations, net, from its memory monitor */
+    long long bvh_bytes;     /* what rtcCommitScene kept (the BVH and leaves) */
 };
 
+/* Embree reports every allocation and release here (from its threads). */
+static bool on_memory(void *user, ssize_t bytes, bool post)
+{
+    (void)post;
+    struct tool_embree *e = user;
+    e->bytes += bytes;
+    return true;
+}
+
 bool tool_embree_available(void) { return true; }
+
+long long tool_embree_bvh_bytes(const tool_embree *e) { return e ? e->bvh_bytes : 0; }
 
 static char g_embree_error[256];
 
@@ -59,6 +72,7 @@ tool_embree *tool_embree_create(const tool_mesh *m, unsigned threads, double *bu
         return NULL;
     }
     rtcSetDeviceErrorFunction(e->device, on_error, NULL);
+    rtcSetDeviceMemoryMonitorFunction(e->device, on_memory, e);
     e->scene = rtcNewScene(e->device);
     rtcSetSceneFlags(e->scene, RTC_SCENE_FLAG_NONE);
     rtcSetSceneBuildQuality(e->scene, RTC_BUILD_QUALITY_MEDIUM);
@@ -75,9 +89,11 @@ tool_embree *tool_embree_create(const tool_mesh *m, unsigned threads, double *bu
     rtcCommitGeometry(g);
     rtcAttachGeometry(e->scene, g);
     rtcReleaseGeometry(g);
+    const long long before = e->bytes;
     const double t0 = tool_now();
     rtcCommitScene(e->scene);
     *build_ms = (tool_now() - t0) * 1e3;
+    e->bvh_bytes = e->bytes - before;
     _mm_setcsr(csr);
     if (g_embree_error[0]) {
         snprintf(err, err_size, "%s", g_embree_error);
@@ -157,6 +173,12 @@ void tool_embree_release(tool_embree *e)
 #else /* !ISECT_HAVE_EMBREE */
 
 bool tool_embree_available(void) { return false; }
+
+long long tool_embree_bvh_bytes(const tool_embree *e)
+{
+    (void)e;
+    return 0;
+}
 
 tool_embree *tool_embree_create(const tool_mesh *m, unsigned threads, double *build_ms,
                                 char *err, size_t err_size)
