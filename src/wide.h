@@ -112,6 +112,16 @@ const isect_wide_kernel *const *isect__wide_kernels_available(void);
  * moved down and far distances up by twice that (relative to |t|). */
 #define ISECT_SLAB_MARGIN (2.0f * (3.0f * 0x1p-24f) / (1.0f - 3.0f * 0x1p-24f))
 
+/* The end of the segment as the box tests see it: best.t moved out by
+ * 2^-10 of |best.t|.  The watertight t = T/det cancels on large triangles
+ * (3e-4 relative seen on Sponza), so a box entered a little after best.t
+ * may still hold a candidate whose t is at or below best.t, or an equal-t
+ * hit with a smaller id; culling at best.t itself could hide it and change
+ * the answer from the scan's.  The binary traversal uses the same margin
+ * (docs/architecture.md, "Why the BVH answers exactly what the scan
+ * answers"). */
+static inline float isect__cull_limit(float best_t) { return best_t + fabsf(best_t) * 0x1p-10f; }
+
 /* Per-ray constants of the box test. */
 typedef struct isect_box_prep {
     float org[3];

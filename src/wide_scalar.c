@@ -112,7 +112,7 @@ static bool scalar_intersect(const isect_scene *s, const isect_wide_bvh *w, cons
     stack[sp++] = (stack_entry){w->root, w->root_aux, -INFINITY};
     while (sp > 0) {
         stack_entry e = stack[--sp];
-        if (e.tnear > best->t)
+        if (e.tnear > isect__cull_limit(best->t))
             continue;
         if (e.ref & ISECT_CHILD_LEAF) {
             leaf_intersect(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, best, &src);
@@ -123,7 +123,7 @@ static bool scalar_intersect(const isect_scene *s, const isect_wide_bvh *w, cons
         int nh = 0;
         for (int i = 0; i < ISECT_WIDE; i++) {
             float tn;
-            if (n->child[i] != ISECT_CHILD_EMPTY && box_lane(n, i, &b, r->ray.tmin, best->t, &tn)) {
+            if (n->child[i] != ISECT_CHILD_EMPTY && box_lane(n, i, &b, r->ray.tmin, isect__cull_limit(best->t), &tn)) {
                 /* insertion sort, farthest first, so the nearest is popped first */
                 int j = nh++;
                 while (j > 0 && hits[j - 1].tnear < tn) {

@@ -247,14 +247,14 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
     stack[sp++] = (stack_entry){w->root, w->root_aux, -INFINITY};
     while (sp > 0) {
         stack_entry e = stack[--sp];
-        if (e.tnear > best->t)
+        if (e.tnear > isect__cull_limit(best->t))
             continue;
         /* descend through inner nodes, nearest child first */
         while (!(e.ref & ISECT_CHILD_LEAF)) {
             const isect_node8 *n = &w->nodes[e.ref];
             __m256 tn;
-            unsigned mask = fast ? node_test_fast(n, &q, tmin, _mm256_set1_ps(best->t), &tn)
-                                 : node_test(n, &q, tmin, _mm256_set1_ps(best->t), &tn);
+            const __m256 tmax = _mm256_set1_ps(isect__cull_limit(best->t));
+            unsigned mask = fast ? node_test_fast(n, &q, tmin, tmax, &tn) : node_test(n, &q, tmin, tmax, &tn);
             if (mask == 0)
                 goto next;
             float tns[8];
