@@ -19,6 +19,17 @@ isect_status isect__fail(isect_status status, const char *fmt, ...)
 
 const char *isect_last_error(void) { return last_error; }
 
+isect_status isect__validate_fail(char *msg, size_t size, const char *fmt, ...)
+{
+    if (msg && size) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(msg, size, fmt, ap);
+        va_end(ap);
+    }
+    return ISECT_ERROR_INVALID_OPERATION;
+}
+
 const char *isect_status_string(isect_status status)
 {
     switch (status) {

@@ -18,6 +18,21 @@
 isect_status isect__fail(isect_status status, const char *fmt, ...)
     __attribute__((format(printf, 2, 3)));
 
+/* For the tree validators: format a message into msg (when not NULL) and
+ * return ISECT_ERROR_INVALID_OPERATION. */
+isect_status isect__validate_fail(char *msg, size_t size, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+
+/* Is the box [ilo, ihi] inside [olo, ohi]? (false for NaN) */
+static inline bool isect__box_inside(const float ilo[3], const float ihi[3], const float olo[3],
+                                     const float ohi[3])
+{
+    for (int k = 0; k < 3; k++)
+        if (!(ilo[k] >= olo[k] && ihi[k] <= ohi[k]))
+            return false;
+    return true;
+}
+
 /* ------------------------------------------------------------ memory */
 
 /* a*b into *out; false if it does not fit in size_t. */

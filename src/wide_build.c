@@ -319,25 +319,6 @@ isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *
 
 /* ---------------------------------------------------------- validator */
 
-static isect_status wfail(char *msg, size_t size, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
-static isect_status wfail(char *msg, size_t size, const char *fmt, ...)
-{
-    if (msg && size) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(msg, size, fmt, ap);
-        va_end(ap);
-    }
-    return ISECT_ERROR_INVALID_OPERATION;
-}
-
-static bool box_in(const float lo[3], const float hi[3], const float olo[3], const float ohi[3])
-{
-    for (int a = 0; a < 3; a++)
-        if (!(lo[a] >= olo[a] && hi[a] <= ohi[a]))
-            return false;
-    return true;
-}
 
 static void slot_box(const isect_node8 *n, int i, float lo[3], float hi[3])
 {
@@ -352,7 +333,7 @@ static isect_status check_leaf(const isect_scene *s, const isect_wide_bvh *w, ui
 {
     uint32_t first = ref & ~ISECT_CHILD_LEAF, nt = aux & 0xFF, ng = (aux >> 8) & 0xFF;
     if ((size_t)first + nt + ng > w->block_count || nt + ng == 0)
-        return wfail(msg, size, "leaf blocks %u+%u+%u out of range", first, nt, ng);
+        return isect__validate_fail(msg, size, "leaf blocks %u+%u+%u out of range", first, nt, ng);
     for (uint32_t k = 0; k < nt + ng; k++) {
         const isect_block8 *b = &w->blocks[first + k];
         for (int l = 0; l < ISECT_WIDE; l++) {
@@ -360,24 +341,24 @@ static isect_status check_leaf(const isect_scene *s, const isect_wide_bvh *w, ui
             if (gid == ISECT_INVALID_ID)
                 continue;
             if (gid >= s->geom_count || pid >= s->geoms[gid].prim_count || !s->geoms[gid].valid[pid])
-                return wfail(msg, size, "block %u lane %d: bad primitive (%u, %u)", first + k, l, gid, pid);
+                return isect__validate_fail(msg, size, "block %u lane %d: bad primitive (%u, %u)", first + k, l, gid, pid);
             const isect_geometry *g = &s->geoms[gid];
             if ((g->kind == ISECT_GEOM_TRIANGLES) != (k < nt))
-                return wfail(msg, size, "block %u: primitive of the wrong kind", first + k);
+                return isect__validate_fail(msg, size, "block %u: primitive of the wrong kind", first + k);
             if (seen[(size_t)g->prim_offset + pid]++)
-                return wfail(msg, size, "geom %u prim %u referenced twice", gid, pid);
+                return isect__validate_fail(msg, size, "geom %u prim %u referenced twice", gid, pid);
             if (g->kind == ISECT_GEOM_TRIANGLES) {
                 const uint32_t *ix = isect__triangle(g, pid);
                 for (int c = 0; c < 3; c++)
                     for (int a = 0; a < 3; a++) {
                         float x = b->v[c][a][l], y = isect__vertex(g, ix[c])[a];
                         if (memcmp(&x, &y, sizeof x) != 0)
-                            return wfail(msg, size, "block %u lane %d: corner copy differs", first + k, l);
+                            return isect__validate_fail(msg, size, "block %u lane %d: corner copy differs", first + k, l);
                     }
             }
             float plo[3], phi[3];
-            if (isect__prim_bounds(g, pid, plo, phi) && !box_in(plo, phi, lo, hi))
-                return wfail(msg, size, "geom %u prim %u outside its leaf box", gid, pid);
+            if (isect__prim_bounds(g, pid, plo, phi) && !isect__box_inside(plo, phi, lo, hi))
+                return isect__validate_fail(msg, size, "geom %u prim %u outside its leaf box", gid, pid);
         }
     }
     return ISECT_OK;
@@ -390,7 +371,7 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
         msg[0] = '\0';
     uint8_t *seen = calloc(s->prim_count ? s->prim_count : 1, 1);
     if (!seen)
-        return wfail(msg, size, "out of memory");
+        return isect__validate_fail(msg, size, "out of memory");
     isect_status st = ISECT_OK;
     if (w->root != ISECT_CHILD_EMPTY) {
         struct {
@@ -411,7 +392,7 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
             memcpy(lo, stack[sp].lo, sizeof lo);
             memcpy(hi, stack[sp].hi, sizeof hi);
             if (depth > ISECT_WIDE_MAX_DEPTH) {
-                st = wfail(msg, size, "deeper than %d levels", ISECT_WIDE_MAX_DEPTH);
+                st = isect__validate_fail(msg, size, "deeper than %d levels", ISECT_WIDE_MAX_DEPTH);
                 break;
             }
             if (ref & ISECT_CHILD_LEAF) {
@@ -419,7 +400,7 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
                 continue;
             }
             if (ref >= w->node_count) {
-                st = wfail(msg, size, "node %u out of range", ref);
+                st = isect__validate_fail(msg, size, "node %u out of range", ref);
                 break;
             }
             const isect_node8 *n = &w->nodes[ref];
@@ -430,8 +411,8 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
                 kids++;
                 float clo[3], chi[3];
                 slot_box(n, i, clo, chi);
-                if (!box_in(clo, chi, lo, hi)) {
-                    st = wfail(msg, size, "node %u child %d box not inside its parent's", ref, i);
+                if (!isect__box_inside(clo, chi, lo, hi)) {
+                    st = isect__validate_fail(msg, size, "node %u child %d box not inside its parent's", ref, i);
                     break;
                 }
                 stack[sp].ref = n->child[i], stack[sp].aux = n->aux[i], stack[sp].depth = depth + 1;
@@ -440,14 +421,14 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
                 sp++;
             }
             if (st == ISECT_OK && kids < 2)
-                st = wfail(msg, size, "node %u has %d children", ref, kids);
+                st = isect__validate_fail(msg, size, "node %u has %d children", ref, kids);
         }
     }
     for (uint32_t gi = 0; gi < s->geom_count && st == ISECT_OK; gi++) {
         const isect_geometry *g = &s->geoms[gi];
         for (uint32_t p = 0; p < g->prim_count; p++)
             if (g->valid[p] && !seen[(size_t)g->prim_offset + p]) {
-                st = wfail(msg, size, "valid geom %u prim %u not in the tree", gi, p);
+                st = isect__validate_fail(msg, size, "valid geom %u prim %u not in the tree", gi, p);
                 break;
             }
     }
