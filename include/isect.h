@@ -247,12 +247,14 @@ typedef struct isect_scene_stats {
     float bounds_upper[3];          /* (lower > upper when there are none) */
     isect_accel accel;
     double build_seconds;  /* wall time of the acceleration build */
+    /* sah_cost .. max_leaf_primitives describe the binary SAH tree the BVH
+     * is built as (before it is collapsed into the 8-wide tree queries use) */
     double sah_cost;       /* SAH cost of the tree (0 for the scan) */
     size_t node_count;     /* interior nodes + leaves */
     size_t leaf_count;
     size_t max_depth;
     size_t max_leaf_primitives;
-    size_t accel_bytes;    /* bytes of the acceleration structure */
+    size_t accel_bytes;    /* bytes of the acceleration structure queries use */
 } isect_scene_stats;
 
 ISECT_API isect_status isect_scene_get_stats(const isect_scene *scene, isect_scene_stats *stats);

@@ -114,8 +114,9 @@ static inline const uint32_t *isect__triangle(const isect_geometry *g, uint32_t 
 
 /* Bounds of one primitive; false (and the primitive is invalid, never hit)
  * when its data are not finite or it is degenerate in a way that can never
- * be hit (two equal triangle corners, sphere radius <= 0, user box with NaN
- * or lower > upper). */
+ * be hit (a triangle whose float cross product is exactly zero: equal or
+ * collinear corners; a sphere radius <= 0; a user box with NaN or
+ * lower > upper). */
 bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
 bool isect__sphere_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
 bool isect__user_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
