@@ -447,14 +447,10 @@ int cmd_bench(int argc, char **argv)
             o.ref_dir = v;
         } else if (!strcmp(a, "--quality")) {
             NEED_VALUE();
-            if (!strcmp(v, "fast"))
-                o.quality = ISECT_BUILD_FAST;
-            else if (!strcmp(v, "default"))
-                o.quality = ISECT_BUILD_DEFAULT;
-            else if (!strcmp(v, "high"))
-                o.quality = ISECT_BUILD_HIGH;
-            else
-                BAD("--quality: expected fast, default or high, got '%s'", v);
+            if (!tool_parse_quality(cmd, v, &o.quality)) {
+                free(scenes);
+                return TOOL_EXIT_USAGE;
+            }
         } else if (!strcmp(a, "--vs-embree")) {
             o.vs_embree = true;
         } else if (!strcmp(a, "--csv")) {

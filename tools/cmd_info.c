@@ -85,17 +85,6 @@ static bool summarize(const tool_mesh *m, mesh_summary *s)
     return true;
 }
 
-static bool parse_choice(const char *s, const char *const *names, int n, int *out)
-{
-    for (int i = 0; i < n; i++) {
-        if (strcmp(s, names[i]) == 0) {
-            *out = i;
-            return true;
-        }
-    }
-    return false;
-}
-
 int cmd_info(int argc, char **argv)
 {
     const char *cmd = "info";
@@ -109,29 +98,13 @@ int cmd_info(int argc, char **argv)
             fputs(info_usage, stdout);
             return TOOL_EXIT_OK;
         } else if (strcmp(a, "--accel") == 0) {
-            static const char *const names[] = {"bvh", "scan"};
             const char *v = tool_opt_value(cmd, argc, argv, &i);
-            int c;
-            if (!v)
+            if (!v || !tool_parse_accel(cmd, v, &opt.accel))
                 return TOOL_EXIT_USAGE;
-            if (!parse_choice(v, names, 2, &c)) {
-                tool_error(cmd, "--accel must be bvh or scan, not '%s'", v);
-                return TOOL_EXIT_USAGE;
-            }
-            opt.accel = c == 0 ? ISECT_ACCEL_BVH : ISECT_ACCEL_SCAN;
         } else if (strcmp(a, "--quality") == 0) {
-            static const char *const names[] = {"default", "fast", "high"};
-            static const isect_build_quality q[] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_FAST,
-                                                    ISECT_BUILD_HIGH};
             const char *v = tool_opt_value(cmd, argc, argv, &i);
-            int c;
-            if (!v)
+            if (!v || !tool_parse_quality(cmd, v, &opt.quality))
                 return TOOL_EXIT_USAGE;
-            if (!parse_choice(v, names, 3, &c)) {
-                tool_error(cmd, "--quality must be default, fast or high, not '%s'", v);
-                return TOOL_EXIT_USAGE;
-            }
-            opt.quality = q[c];
         } else if (strcmp(a, "--leaf") == 0 || strcmp(a, "--threads") == 0) {
             const char *v = tool_opt_value(cmd, argc, argv, &i);
             long n;

@@ -114,14 +114,8 @@ int cmd_render(int argc, char **argv)
         } else if (!strcmp(a, "--accel")) {
             if (!(v = tool_opt_value(cmd, argc, argv, &i)))
                 return TOOL_EXIT_USAGE;
-            if (!strcmp(v, "bvh"))
-                accel = ISECT_ACCEL_BVH;
-            else if (!strcmp(v, "scan"))
-                accel = ISECT_ACCEL_SCAN;
-            else {
-                tool_error(cmd, "--accel: expected bvh or scan, got '%s'", v);
+            if (!tool_parse_accel(cmd, v, &accel))
                 return TOOL_EXIT_USAGE;
-            }
         } else if (a[0] == '-' && a[1]) {
             tool_error(cmd, "unknown option '%s' (see isect render --help)", a);
             return TOOL_EXIT_USAGE;

@@ -112,27 +112,13 @@ int cmd_trace(int argc, char **argv)
         } else if (!strcmp(a, "--accel")) {
             if (!(v = tool_opt_value(cmd, argc, argv, &i)))
                 return TOOL_EXIT_USAGE;
-            if (!strcmp(v, "bvh"))
-                opt.accel = ISECT_ACCEL_BVH;
-            else if (!strcmp(v, "scan"))
-                opt.accel = ISECT_ACCEL_SCAN;
-            else {
-                tool_error(cmd, "--accel: expected bvh or scan, got '%s'", v);
+            if (!tool_parse_accel(cmd, v, &opt.accel))
                 return TOOL_EXIT_USAGE;
-            }
         } else if (!strcmp(a, "--quality")) {
             if (!(v = tool_opt_value(cmd, argc, argv, &i)))
                 return TOOL_EXIT_USAGE;
-            if (!strcmp(v, "fast"))
-                opt.quality = ISECT_BUILD_FAST;
-            else if (!strcmp(v, "default"))
-                opt.quality = ISECT_BUILD_DEFAULT;
-            else if (!strcmp(v, "high"))
-                opt.quality = ISECT_BUILD_HIGH;
-            else {
-                tool_error(cmd, "--quality: expected fast, default or high, got '%s'", v);
+            if (!tool_parse_quality(cmd, v, &opt.quality))
                 return TOOL_EXIT_USAGE;
-            }
         } else if (a[0] == '-' && a[1]) {
             tool_error(cmd, "unknown option '%s' (see isect trace --help)", a);
             return TOOL_EXIT_USAGE;

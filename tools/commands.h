@@ -9,6 +9,8 @@
 #ifndef ISECT_TOOL_COMMANDS_H
 #define ISECT_TOOL_COMMANDS_H
 
+#include "isect.h"
+
 #include <stdbool.h>
 #include <stddef.h>
 
@@ -34,6 +36,10 @@ unsigned tool_cpu_count(void);
 
 /* Strict parsers: the whole string must be the value.  false on error. */
 bool tool_parse_long(const char *s, long lo, long hi, long *out);
+/* --accel bvh|scan and --quality fast|default|high values; on a bad value
+ * they print the error for `cmd` and return false. */
+bool tool_parse_accel(const char *cmd, const char *s, isect_accel *out);
+bool tool_parse_quality(const char *cmd, const char *s, isect_build_quality *out);
 bool tool_parse_size(const char *s, int *w, int *h);           /* "WxH" */
 bool tool_parse_floats(const char *s, int n, double *out);      /* "a,b,c" */
 

@@ -57,6 +57,34 @@ unsigned tool_cpu_count(void)
     return n > 0 ? (unsigned)n : 1u;
 }
 
+bool tool_parse_accel(const char *cmd, const char *s, isect_accel *out)
+{
+    if (!strcmp(s, "bvh"))
+        *out = ISECT_ACCEL_BVH;
+    else if (!strcmp(s, "scan"))
+        *out = ISECT_ACCEL_SCAN;
+    else {
+        tool_error(cmd, "--accel: expected bvh or scan, got '%s'", s);
+        return false;
+    }
+    return true;
+}
+
+bool tool_parse_quality(const char *cmd, const char *s, isect_build_quality *out)
+{
+    if (!strcmp(s, "fast"))
+        *out = ISECT_BUILD_FAST;
+    else if (!strcmp(s, "default"))
+        *out = ISECT_BUILD_DEFAULT;
+    else if (!strcmp(s, "high"))
+        *out = ISECT_BUILD_HIGH;
+    else {
+        tool_error(cmd, "--quality: expected fast, default or high, got '%s'", s);
+        return false;
+    }
+    return true;
+}
+
 bool tool_parse_long(const char *s, long lo, long hi, long *out)
 {
     char *end;
