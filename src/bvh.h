@@ -54,7 +54,9 @@ _Static_assert(sizeof(isect_bvh_prim) == 48, "BVH leaf primitive must be 48 byte
 struct isect_bvh {
     isect_bvh_node *nodes; /* node_count entries (0 for an empty scene) */
     size_t node_count;
-    isect_bvh_prim *prims; /* prim_count entries, leaf order */
+    isect_bvh_prim *prims; /* prim_count entries, leaf order (NULL: see refs) */
+    isect_prim_ref *refs;  /* instead of prims when the tree is built only to be
+                            * collapsed into the wide one: the same order */
     size_t prim_count;
     unsigned max_leaf;     /* the leaf size bound the tree was built with */
     unsigned depth;        /* levels (1 = the root is a leaf; 0 = empty) */

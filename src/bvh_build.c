@@ -742,6 +742,7 @@ void isect__bvh_release(isect_scene *s)
         return;
     isect__free(&s->alloc, bvh->nodes);
     isect__free(&s->alloc, bvh->prims);
+    isect__free(&s->alloc, bvh->refs);
     isect__free(&s->alloc, bvh);
     s->bvh = NULL;
 }
@@ -752,6 +753,30 @@ static void free_ctx(build_ctx *ctx)
         isect__free(ctx->alloc, ctx->tasks[i].ar.nodes);
     isect__free(ctx->alloc, ctx->tasks);
     isect__free(ctx->alloc, ctx->par_bins);
+}
+
+/* Hand the finished node array to s->bvh with its leaf primitives: the
+ * 48-byte copies the binary traversal reads (leaf_copies), or else the
+ * references themselves, in leaf order, for the collapse into the wide tree
+ * (which copies the corners itself; this saves 48 bytes a primitive). */
+static void finish_tree(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
+                        isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
+                        unsigned threads)
+{
+    if (prims) {
+        prims_job pj = {s, refs, prims};
+        isect__parallel_for(count, 16384, threads, prims_range, &pj);
+        isect__free(&s->alloc, refs);
+        refs = NULL;
+    }
+    bvh->nodes = nodes;
+    bvh->node_count = node_count;
+    bvh->prims = prims;
+    bvh->refs = refs;
+    bvh->prim_count = count;
+    compute_stats(bvh, &s->stats);
+    bvh->depth = (unsigned)s->stats.max_depth;
+    s->bvh = bvh;
 }
 
 /* --------------------------------------------------- FAST: Morton LBVH */
@@ -886,15 +911,15 @@ static bool morton_sort(const isect_allocator *alloc, isect_prim_ref *refs, size
 }
 
 static isect_status build_morton(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
-                                 size_t count, unsigned threads)
+                                 size_t count, unsigned threads, bool leaf_copies)
 {
     static const char *fn = "isect_scene_commit";
     const isect_allocator *alloc = &s->alloc;
     uint32_t *codes = isect__alloc_array(alloc, count, sizeof *codes);
     /* a binary tree with at most one leaf per primitive: < 2 count nodes, plus root and padding */
     isect_bvh_node *nodes = isect__alloc_array(alloc, 2 * count + 2, sizeof *nodes);
-    isect_bvh_prim *prims = isect__alloc_array(alloc, count, sizeof *prims);
-    if (!codes || !nodes || !prims || !morton_sort(alloc, refs, count, codes)) {
+    isect_bvh_prim *prims = leaf_copies ? isect__alloc_array(alloc, count, sizeof *prims) : NULL;
+    if (!codes || !nodes || (leaf_copies && !prims) || !morton_sort(alloc, refs, count, codes)) {
         isect__free(alloc, codes);
         isect__free(alloc, nodes);
         isect__free(alloc, prims);
@@ -906,21 +931,12 @@ static isect_status build_morton(isect_scene *s, struct isect_bvh *bvh, isect_pr
     morton_ctx m = {refs, codes, nodes, 2, bvh->max_leaf};
     morton_node(&m, 0, 0, count);
     isect__free(alloc, codes);
-    prims_job pj = {s, refs, prims};
-    isect__parallel_for(count, 16384, threads, prims_range, &pj);
-    isect__free(alloc, refs);
-    bvh->nodes = nodes;
-    bvh->node_count = m.used;
-    bvh->prims = prims;
-    bvh->prim_count = count;
-    compute_stats(bvh, &s->stats);
-    bvh->depth = (unsigned)s->stats.max_depth;
-    s->bvh = bvh;
+    finish_tree(s, bvh, refs, count, nodes, m.used, prims, threads);
     return ISECT_OK;
 }
 
 isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count,
-                              const isect_build_options *options)
+                              const isect_build_options *options, bool leaf_copies)
 {
     static const char *fn = "isect_scene_commit";
     const isect_allocator *alloc = &s->alloc;
@@ -946,7 +962,7 @@ isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count
         return ISECT_OK;
     }
     if (options->quality == ISECT_BUILD_FAST)
-        return build_morton(s, bvh, refs, count, isect__resolve_threads(options->threads));
+        return build_morton(s, bvh, refs, count, isect__resolve_threads(options->threads), leaf_copies);
 
     build_ctx ctx;
     memset(&ctx, 0, sizeof ctx);
@@ -998,8 +1014,8 @@ isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count
     for (size_t i = 0; ok && i < ctx.task_count; i++)
         total += ctx.tasks[i].ar.used - 2;
     isect_bvh_node *nodes = ok ? isect__alloc_array(alloc, total, sizeof *nodes) : NULL;
-    isect_bvh_prim *prims = ok ? isect__alloc_array(alloc, count, sizeof *prims) : NULL;
-    if (!nodes || !prims) {
+    isect_bvh_prim *prims = ok && leaf_copies ? isect__alloc_array(alloc, count, sizeof *prims) : NULL;
+    if (!nodes || (leaf_copies && !prims)) {
         isect__free(alloc, nodes);
         isect__free(alloc, prims);
         isect__free(alloc, top.nodes);
@@ -1028,18 +1044,7 @@ isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count
     }
     isect__free(alloc, top.nodes);
     free_ctx(&ctx);
-
-    prims_job pj = {s, refs, prims};
-    isect__parallel_for(count, 16384, isect__resolve_threads(options->threads), prims_range, &pj);
-    isect__free(alloc, refs);
-
-    bvh->nodes = nodes;
-    bvh->node_count = total;
-    bvh->prims = prims;
-    bvh->prim_count = count;
-    compute_stats(bvh, &s->stats);
-    bvh->depth = (unsigned)s->stats.max_depth;
-    s->bvh = bvh;
+    finish_tree(s, bvh, refs, count, nodes, total, prims, isect__resolve_threads(options->threads));
     return ISECT_OK;
 }
 

@@ -248,9 +248,11 @@ bool isect__scan_occluded(const isect_scene *s, const isect_ray_prep *r);
 /* Build s->bvh over refs[0..count) (count may be 0).  Ownership of refs (an
  * isect__alloc block) passes to the builder, which frees it, on failure too.
  * Fills the BVH fields of s->stats (sah_cost, node/leaf counts, depth,
- * max_leaf_primitives, accel_bytes); the caller times it. */
+ * max_leaf_primitives, accel_bytes); the caller times it.  leaf_copies:
+ * make the 48-byte leaf copies the binary traversal needs (otherwise the
+ * tree keeps the references, for the collapse into the wide tree). */
 isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count,
-                              const isect_build_options *options);
+                              const isect_build_options *options, bool leaf_copies);
 void isect__bvh_release(isect_scene *s);
 void isect__bvh_intersect(const isect_scene *s, const isect_ray_prep *r, isect_hit *best);
 bool isect__bvh_occluded(const isect_scene *s, const isect_ray_prep *r);

@@ -48,13 +48,17 @@ static void release_wide(isect_scene *s)
     }
 }
 
-/* Collapse the binary BVH into the 8-wide one the SIMD kernels traverse,
- * unless ISECT_KERNEL=binary asks for the binary tree's traversal. */
-static isect_status build_wide(isect_scene *s)
+/* ISECT_KERNEL=binary: keep the binary tree and traverse it (for
+ * comparisons), instead of collapsing it into the 8-wide one. */
+static bool keep_binary_tree(void)
 {
     const char *force = getenv("ISECT_KERNEL");
-    if (force && strcmp(force, "binary") == 0)
-        return ISECT_OK;
+    return force && strcmp(force, "binary") == 0;
+}
+
+/* Collapse the binary BVH into the 8-wide one the SIMD kernels traverse. */
+static isect_status build_wide(isect_scene *s)
+{
     s->wide = isect__alloc(&s->alloc, sizeof *s->wide);
     if (!s->wide)
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory (wide BVH)");
@@ -277,8 +281,9 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
     if (o.accel == ISECT_ACCEL_BVH) {
         pad_triangle_refs(s, refs, n);
         double t0 = now_seconds();
-        isect_status bs = isect__bvh_build(s, refs, n, &o);
-        if (bs == ISECT_OK) {
+        const bool binary = keep_binary_tree();
+        isect_status bs = isect__bvh_build(s, refs, n, &o, binary);
+        if (bs == ISECT_OK && !binary) {
             bs = build_wide(s);
             if (bs != ISECT_OK)
                 isect__bvh_release(s);

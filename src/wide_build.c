@@ -305,9 +305,14 @@ static void bvh2_leaf_prims(const void *ctx, uint32_t node, uint32_t *first, uin
 
 static void bvh2_prim(const void *ctx, uint32_t index, uint32_t *geom_id, uint32_t *prim_id)
 {
-    const isect_bvh_prim *p = &((const struct isect_bvh *)ctx)->prims[index];
-    *geom_id = p->geom_id;
-    *prim_id = p->prim_id;
+    const struct isect_bvh *b = ctx;
+    if (b->prims) {
+        *geom_id = b->prims[index].geom_id;
+        *prim_id = b->prims[index].prim_id;
+    } else {
+        *geom_id = b->refs[index].geom_id;
+        *prim_id = b->refs[index].prim_id;
+    }
 }
 
 isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *b, isect_wide_bvh *w)
