@@ -33,6 +33,12 @@ static inline bool isect__box_inside(const float ilo[3], const float ihi[3], con
     return true;
 }
 
+/* min / max of two floats that are not NaN.  fminf/fmaxf are library calls
+ * here (their NaN rules keep the compiler from using minss/maxss), and
+ * some of these run per ray or per primitive. */
+static inline float isect__minf(float a, float b) { return a < b ? a : b; }
+static inline float isect__maxf(float a, float b) { return a > b ? a : b; }
+
 /* ------------------------------------------------------------ memory */
 
 /* a*b into *out; false if it does not fit in size_t. */

@@ -198,11 +198,11 @@ static void pad_triangle_refs(const isect_scene *s, isect_prim_ref *refs, size_t
             continue;
         float m = 0.0f;
         for (int k = 0; k < 3; k++)
-            m = fmaxf(m, fmaxf(fabsf(r->lo[k]), fabsf(r->hi[k])));
+            m = isect__maxf(m, isect__maxf(fabsf(r->lo[k]), fabsf(r->hi[k])));
         const float pad = m * 0x1p-21f;
         for (int k = 0; k < 3; k++) {
-            r->lo[k] = fmaxf(r->lo[k] - pad, -FLT_MAX);
-            r->hi[k] = fminf(r->hi[k] + pad, FLT_MAX);
+            r->lo[k] = isect__maxf(r->lo[k] - pad, -FLT_MAX);
+            r->hi[k] = isect__minf(r->hi[k] + pad, FLT_MAX);
         }
     }
 }
@@ -268,8 +268,8 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
         if (refs[i].geom_id == ISECT_INVALID_ID)
             continue;
         for (int k = 0; k < 3; k++) {
-            st->bounds_lower[k] = fminf(st->bounds_lower[k], refs[i].lo[k]);
-            st->bounds_upper[k] = fmaxf(st->bounds_upper[k], refs[i].hi[k]);
+            st->bounds_lower[k] = isect__minf(st->bounds_lower[k], refs[i].lo[k]);
+            st->bounds_upper[k] = isect__maxf(st->bounds_upper[k], refs[i].hi[k]);
         }
         refs[n++] = refs[i];
     }

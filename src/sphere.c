@@ -32,8 +32,8 @@ bool isect__sphere_bounds(const isect_geometry *g, uint32_t prim, float lo[3], f
          * of the sphere's magnitude; the BVH's relative slab margin covers
          * far-away origins. */
         float pad = (fabsf(s[i]) + r) * 0x1p-20f;
-        lo[i] = fmaxf((s[i] - r) - pad, -FLT_MAX);
-        hi[i] = fminf((s[i] + r) + pad, FLT_MAX);
+        lo[i] = isect__maxf((s[i] - r) - pad, -FLT_MAX);
+        hi[i] = isect__minf((s[i] + r) + pad, FLT_MAX);
     }
     return true;
 }

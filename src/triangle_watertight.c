@@ -37,8 +37,8 @@ bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *p)
     if (ray->tmin == INFINITY || ray->tmax == -INFINITY)
         return false;
     p->ray = *ray;
-    p->ray.tmin = fmaxf(ray->tmin, -FLT_MAX);
-    p->ray.tmax = fminf(ray->tmax, FLT_MAX);
+    p->ray.tmin = isect__maxf(ray->tmin, -FLT_MAX);
+    p->ray.tmax = isect__minf(ray->tmax, FLT_MAX);
     p->kz = kz;
     p->kx = kz == 2 ? 0 : kz + 1;
     p->ky = p->kx == 2 ? 0 : p->kx + 1;

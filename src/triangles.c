@@ -150,8 +150,8 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
     if (zero_area(p[0], p[1], p[2]))
         return false;
     for (int i = 0; i < 3; i++) {
-        lo[i] = fminf(p[0][i], fminf(p[1][i], p[2][i]));
-        hi[i] = fmaxf(p[0][i], fmaxf(p[1][i], p[2][i]));
+        lo[i] = isect__minf(p[0][i], isect__minf(p[1][i], p[2][i]));
+        hi[i] = isect__maxf(p[0][i], isect__maxf(p[1][i], p[2][i]));
     }
     return true;
 }

@@ -252,7 +252,7 @@ isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, i
     v->bounds(v->ctx, v->root, w->root_lo, w->root_hi);
     w->max_abs = 0.0f;
     for (int i = 0; i < 3; i++)
-        w->max_abs = fmaxf(w->max_abs, fmaxf(fabsf(w->root_lo[i]), fabsf(w->root_hi[i])));
+        w->max_abs = isect__maxf(w->max_abs, isect__maxf(fabsf(w->root_lo[i]), fabsf(w->root_hi[i])));
     isect__free(&s->alloc, c.subtree_count);
     if (c.too_deep || c.too_big_leaf) {
         isect__wide_release(s, w);
