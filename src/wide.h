@@ -153,16 +153,22 @@ static inline bool isect__take_if_closer(isect_hit *best, float t, float u, floa
     return true;
 }
 
-/* Complete a hit found in lane l of triangle block bl. */
-static inline void isect__complete_from_block(const isect_block8 *bl, int l, const isect_ray *ray,
-                                              isect_hit *hit)
+/* The corners of the triangle in lane l of block bl. */
+static inline void isect__block_corners(const isect_block8 *bl, int l, float a[3], float b[3], float c[3])
 {
-    float a[3], b[3], c[3];
     for (int k = 0; k < 3; k++) {
         a[k] = bl->v[0][k][l];
         b[k] = bl->v[1][k][l];
         c[k] = bl->v[2][k][l];
     }
+}
+
+/* Complete a hit found in lane l of triangle block bl. */
+static inline void isect__complete_from_block(const isect_block8 *bl, int l, const isect_ray *ray,
+                                              isect_hit *hit)
+{
+    float a[3], b[3], c[3];
+    isect__block_corners(bl, l, a, b, c);
     isect__triangle_complete(a, b, c, ray, hit);
 }
 

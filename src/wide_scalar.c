@@ -35,15 +35,6 @@ static bool box_lane(const isect_node8 *n, int i, const isect_box_prep *b, float
     return tnear <= tfar;
 }
 
-static void corners(const isect_block8 *bl, int l, float a[3], float b[3], float c[3])
-{
-    for (int k = 0; k < 3; k++) {
-        a[k] = bl->v[0][k][l];
-        b[k] = bl->v[1][k][l];
-        c[k] = bl->v[2][k][l];
-    }
-}
-
 /* Where the best hit so far came from: a triangle block lane (completed by
  * the kernel) or NULL (a generic primitive, completed by the caller). */
 typedef struct best_source {
@@ -62,7 +53,7 @@ static void leaf_intersect(const isect_scene *s, const isect_wide_bvh *w, uint32
                 continue;
             if (k < ntri) {
                 float a[3], b[3], c[3], t, u, v;
-                corners(bl, l, a, b, c);
+                isect__block_corners(bl, l, a, b, c);
                 if (isect__triangle_watertight(r, a, b, c, r->ray.tmin, best->t, &t, &u, &v) &&
                     isect__take_if_closer(best, t, u, v, bl->geom_id[l], bl->prim_id[l]))
                     *src = (best_source){bl, l};
@@ -84,7 +75,7 @@ static bool leaf_occluded(const isect_scene *s, const isect_wide_bvh *w, uint32_
                 continue;
             if (k < ntri) {
                 float a[3], b[3], c[3], t, u, v;
-                corners(bl, l, a, b, c);
+                isect__block_corners(bl, l, a, b, c);
                 if (isect__triangle_watertight(r, a, b, c, r->ray.tmin, r->ray.tmax, &t, &u, &v))
                     return true;
             } else if (isect__prim_occluded(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r)) {
