@@ -1,0 +1,109 @@
+/*
+ * bvh_build.h — what the binary-BVH builders share (internal to bvh_*.c):
+ * boxes, reference centroids, the SAH constants, and the finishing step
+ * that hands a built node array to the scene.  The builders:
+ *   bvh_sah.c     binned SAH (DEFAULT and HIGH quality; Wald 2007)
+ *   bvh_morton.c  Morton-code LBVH (FAST quality)
+ * bvh_build.c holds the entry point that checks the options and picks one,
+ * bvh_validate.c the validator.
+ */
+#ifndef ISECT_BVH_BUILD_H
+#define ISECT_BVH_BUILD_H
+
+#include "bvh.h"
+
+#include <float.h>
+
+/* SAH constants (termination and the reported cost): C_trav = 1 per
+ * interior node, C_isect = 1 per primitive. */
+#define SAH_TRAV 1.0
+#define SAH_ISECT 1.0
+
+typedef struct bbox {
+    float lo[3], hi[3];
+} bbox;
+
+static inline void box_empty(bbox *b)
+{
+    for (int k = 0; k < 3; k++) {
+        b->lo[k] = INFINITY;
+        b->hi[k] = -INFINITY;
+    }
+}
+
+static inline void box_grow(bbox *b, const float lo[3], const float hi[3])
+{
+    for (int k = 0; k < 3; k++) {
+        b->lo[k] = lo[k] < b->lo[k] ? lo[k] : b->lo[k];
+        b->hi[k] = hi[k] > b->hi[k] ? hi[k] : b->hi[k];
+    }
+}
+
+static inline void box_union(bbox *b, const bbox *o) { box_grow(b, o->lo, o->hi); }
+
+/* centroid of a reference, on the box clamped to +-FLT_MAX/2 so that it is
+ * finite (infinite user boxes) and centroid differences cannot overflow */
+static inline float clamp_half(float x)
+{
+    const float m = 0.5f * FLT_MAX;
+    return x < -m ? -m : (x > m ? m : x);
+}
+
+static inline void ref_centroid(const isect_prim_ref *r, float c[3])
+{
+    for (int k = 0; k < 3; k++)
+        c[k] = 0.5f * clamp_half(r->lo[k]) + 0.5f * clamp_half(r->hi[k]);
+}
+
+static inline double clamp_max(double x) { return x < -FLT_MAX ? -FLT_MAX : (x > FLT_MAX ? FLT_MAX : x); }
+
+static inline double box_area(const bbox *b)
+{
+    double d[3];
+    for (int k = 0; k < 3; k++) {
+        d[k] = clamp_max(b->hi[k]) - clamp_max(b->lo[k]);
+        if (!(d[k] >= 0.0))
+            return 0.0; /* empty */
+    }
+    return 2.0 * (d[0] * d[1] + d[1] * d[2] + d[2] * d[0]);
+}
+
+
+static inline void bounds_of(const isect_prim_ref *refs, size_t begin, size_t end, bbox *b, bbox *c)
+{
+    box_empty(b);
+    box_empty(c);
+    for (size_t i = begin; i < end; i++) {
+        float ce[3];
+        ref_centroid(&refs[i], ce);
+        box_grow(b, refs[i].lo, refs[i].hi);
+        box_grow(c, ce, ce);
+    }
+}
+
+static inline void set_box(isect_bvh_node *node, const bbox *b)
+{
+    memcpy(node->lo, b->lo, sizeof node->lo);
+    memcpy(node->hi, b->hi, sizeof node->hi);
+}
+
+/* Hand the finished node array to s->bvh with its leaf primitives: the
+ * 48-byte copies the binary traversal reads (prims non-NULL, filled here
+ * from refs, which are then freed), or else the references themselves, in
+ * leaf order, for the collapse into the wide tree (which copies the
+ * corners itself; this saves 48 bytes a primitive).  Takes ownership of
+ * refs, nodes and prims, and sets the scene's tree statistics. */
+void isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
+                       isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
+                       unsigned threads);
+
+/* The builders.  Each takes ownership of refs (count > 0) and bvh (with
+ * max_leaf set); on success s->bvh = bvh, on failure both are freed and the
+ * status says why.  leaf_copies: make the 48-byte leaf copies (see
+ * isect__bvh_finish). */
+isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
+                                  size_t count, const isect_build_options *options, bool leaf_copies);
+isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
+                                     size_t count, unsigned threads, bool leaf_copies);
+
+#endif /* ISECT_BVH_BUILD_H */
