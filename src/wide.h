@@ -19,6 +19,8 @@
 #include "internal.h"
 
 #define ISECT_WIDE 8
+/* The tree may be at most this deep; the kernels' stacks rely on it. */
+#define ISECT_WIDE_MAX_DEPTH 64
 
 /* Child reference: ISECT_CHILD_EMPTY, an inner node index, or
  * ISECT_CHILD_LEAF | first block index. */

@@ -1,0 +1,124 @@
+/*
+ * wide_validate.c — the 8-wide tree's validator (see wide.h).
+ */
+#include "wide.h"
+#include "bvh.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+
+static void slot_box(const isect_node8 *n, int i, float lo[3], float hi[3])
+{
+    lo[0] = n->lo_x[i], lo[1] = n->lo_y[i], lo[2] = n->lo_z[i];
+    hi[0] = n->hi_x[i], hi[1] = n->hi_y[i], hi[2] = n->hi_z[i];
+}
+
+/* Check one leaf: its blocks hold the right kinds, exact corner copies, and
+ * primitives whose bounds lie inside the leaf box; marks them seen. */
+static isect_status check_leaf(const isect_scene *s, const isect_wide_bvh *w, uint32_t ref, uint32_t aux,
+                               const float lo[3], const float hi[3], uint8_t *seen, char *msg, size_t size)
+{
+    uint32_t first = ref & ~ISECT_CHILD_LEAF, nt = aux & 0xFF, ng = (aux >> 8) & 0xFF;
+    if ((size_t)first + nt + ng > w->block_count || nt + ng == 0)
+        return isect__validate_fail(msg, size, "leaf blocks %u+%u+%u out of range", first, nt, ng);
+    for (uint32_t k = 0; k < nt + ng; k++) {
+        const isect_block8 *b = &w->blocks[first + k];
+        for (int l = 0; l < ISECT_WIDE; l++) {
+            uint32_t gid = b->geom_id[l], pid = b->prim_id[l];
+            if (gid == ISECT_INVALID_ID)
+                continue;
+            if (gid >= s->geom_count || pid >= s->geoms[gid].prim_count || !s->geoms[gid].valid[pid])
+                return isect__validate_fail(msg, size, "block %u lane %d: bad primitive (%u, %u)", first + k, l, gid, pid);
+            const isect_geometry *g = &s->geoms[gid];
+            if ((g->kind == ISECT_GEOM_TRIANGLES) != (k < nt))
+                return isect__validate_fail(msg, size, "block %u: primitive of the wrong kind", first + k);
+            if (seen[(size_t)g->prim_offset + pid]++)
+                return isect__validate_fail(msg, size, "geom %u prim %u referenced twice", gid, pid);
+            if (g->kind == ISECT_GEOM_TRIANGLES) {
+                const uint32_t *ix = isect__triangle(g, pid);
+                for (int c = 0; c < 3; c++)
+                    for (int a = 0; a < 3; a++) {
+                        float x = b->v[c][a][l], y = isect__vertex(g, ix[c])[a];
+                        if (memcmp(&x, &y, sizeof x) != 0)
+                            return isect__validate_fail(msg, size, "block %u lane %d: corner copy differs", first + k, l);
+                    }
+            }
+            float plo[3], phi[3];
+            if (isect__prim_bounds(g, pid, plo, phi) && !isect__box_inside(plo, phi, lo, hi))
+                return isect__validate_fail(msg, size, "geom %u prim %u outside its leaf box", gid, pid);
+        }
+    }
+    return ISECT_OK;
+}
+
+isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
+{
+    const isect_wide_bvh *w = s->wide;
+    if (msg && size)
+        msg[0] = '\0';
+    uint8_t *seen = calloc(s->prim_count ? s->prim_count : 1, 1);
+    if (!seen)
+        return isect__validate_fail(msg, size, "out of memory");
+    isect_status st = ISECT_OK;
+    if (w->root != ISECT_CHILD_EMPTY) {
+        struct {
+            uint32_t ref, aux;
+            int depth;
+            float lo[3], hi[3];
+        } stack[ISECT_WIDE * (ISECT_WIDE_MAX_DEPTH + 1)];
+        int sp = 0;
+        stack[sp].ref = w->root, stack[sp].aux = w->root_aux, stack[sp].depth = 0;
+        memcpy(stack[sp].lo, w->root_lo, sizeof w->root_lo);
+        memcpy(stack[sp].hi, w->root_hi, sizeof w->root_hi);
+        sp++;
+        while (sp > 0 && st == ISECT_OK) {
+            sp--;
+            uint32_t ref = stack[sp].ref, aux = stack[sp].aux;
+            int depth = stack[sp].depth;
+            float lo[3], hi[3];
+            memcpy(lo, stack[sp].lo, sizeof lo);
+            memcpy(hi, stack[sp].hi, sizeof hi);
+            if (depth > ISECT_WIDE_MAX_DEPTH) {
+                st = isect__validate_fail(msg, size, "deeper than %d levels", ISECT_WIDE_MAX_DEPTH);
+                break;
+            }
+            if (ref & ISECT_CHILD_LEAF) {
+                st = check_leaf(s, w, ref, aux, lo, hi, seen, msg, size);
+                continue;
+            }
+            if (ref >= w->node_count) {
+                st = isect__validate_fail(msg, size, "node %u out of range", ref);
+                break;
+            }
+            const isect_node8 *n = &w->nodes[ref];
+            int kids = 0;
+            for (int i = 0; i < ISECT_WIDE; i++) {
+                if (n->child[i] == ISECT_CHILD_EMPTY)
+                    continue;
+                kids++;
+                float clo[3], chi[3];
+                slot_box(n, i, clo, chi);
+                if (!isect__box_inside(clo, chi, lo, hi)) {
+                    st = isect__validate_fail(msg, size, "node %u child %d box not inside its parent's", ref, i);
+                    break;
+                }
+                stack[sp].ref = n->child[i], stack[sp].aux = n->aux[i], stack[sp].depth = depth + 1;
+                memcpy(stack[sp].lo, clo, sizeof clo);
+                memcpy(stack[sp].hi, chi, sizeof chi);
+                sp++;
+            }
+            if (st == ISECT_OK && kids < 2)
+                st = isect__validate_fail(msg, size, "node %u has %d children", ref, kids);
+        }
+    }
+    for (uint32_t gi = 0; gi < s->geom_count && st == ISECT_OK; gi++) {
+        const isect_geometry *g = &s->geoms[gi];
+        for (uint32_t p = 0; p < g->prim_count; p++)
+            if (g->valid[p] && !seen[(size_t)g->prim_offset + p]) {
+                st = isect__validate_fail(msg, size, "valid geom %u prim %u not in the tree", gi, p);
+                break;
+            }
+    }
+    free(seen);
+    return st;
+}
