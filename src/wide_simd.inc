@@ -24,7 +24,10 @@ typedef struct simd_ray {
     bool fast;
     /* leaf test, in the ray's permuted axes */
     __m256 okx, oky, okz, Sx, Sy, Sz;
-    int kx, ky, kz;
+    /* byte offsets of the kx, ky, kz coordinate rows within a block corner:
+     * corner c's row is at c * 96 + off, so the nine loads of a block need
+     * three registers, not nine (fewer spills in the traversal loop) */
+    long offx, offy, offz;
 } simd_ray;
 
 static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *w, simd_ray *q)
@@ -58,9 +61,9 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
         q->oi_far[a] = _mm256_set1_ps(oi * (1.0f + k) - slack);
     }
     q->fast = fast;
-    q->kx = r->kx;
-    q->ky = r->ky;
-    q->kz = r->kz;
+    q->offx = 32L * r->kx;
+    q->offy = 32L * r->ky;
+    q->offz = 32L * r->kz;
     q->okx = _mm256_set1_ps(r->ray.org[r->kx]);
     q->oky = _mm256_set1_ps(r->ray.org[r->ky]);
     q->okz = _mm256_set1_ps(r->ray.org[r->kz]);
@@ -109,20 +112,23 @@ static inline unsigned node_test_fast(const isect_node8 *n, const simd_ray *q, _
 
 /* The eight lanes of a triangle block: returns the mask of lanes hit with t
  * in [tmin, tmax] and their t, u, v. */
-static inline unsigned tri_block_test(const isect_block8 *bl, const simd_ray *q, __m256 tmin,
+static inline __attribute__((always_inline)) unsigned tri_block_test(const isect_block8 *bl, const simd_ray *q, __m256 tmin,
                                       __m256 tmax, __m256 *t_out, __m256 *u_out, __m256 *v_out)
 {
-    const int kx = q->kx, ky = q->ky, kz = q->kz;
+    _Static_assert(sizeof(bl->v[0][0]) == 32 && sizeof(bl->v[0]) == 96, "block corner layout");
+    const char *base = (const char *)bl->v;
+#define CORNER_ROW(c, off) _mm256_load_ps((const float *)(base + (off) + 96 * (c)))
     /* corners relative to the origin, in the ray's axes */
-    const __m256 Akx = _mm256_sub_ps(_mm256_load_ps(bl->v[0][kx]), q->okx);
-    const __m256 Aky = _mm256_sub_ps(_mm256_load_ps(bl->v[0][ky]), q->oky);
-    const __m256 Akz = _mm256_sub_ps(_mm256_load_ps(bl->v[0][kz]), q->okz);
-    const __m256 Bkx = _mm256_sub_ps(_mm256_load_ps(bl->v[1][kx]), q->okx);
-    const __m256 Bky = _mm256_sub_ps(_mm256_load_ps(bl->v[1][ky]), q->oky);
-    const __m256 Bkz = _mm256_sub_ps(_mm256_load_ps(bl->v[1][kz]), q->okz);
-    const __m256 Ckx = _mm256_sub_ps(_mm256_load_ps(bl->v[2][kx]), q->okx);
-    const __m256 Cky = _mm256_sub_ps(_mm256_load_ps(bl->v[2][ky]), q->oky);
-    const __m256 Ckz = _mm256_sub_ps(_mm256_load_ps(bl->v[2][kz]), q->okz);
+    const __m256 Akx = _mm256_sub_ps(CORNER_ROW(0, q->offx), q->okx);
+    const __m256 Aky = _mm256_sub_ps(CORNER_ROW(0, q->offy), q->oky);
+    const __m256 Akz = _mm256_sub_ps(CORNER_ROW(0, q->offz), q->okz);
+    const __m256 Bkx = _mm256_sub_ps(CORNER_ROW(1, q->offx), q->okx);
+    const __m256 Bky = _mm256_sub_ps(CORNER_ROW(1, q->offy), q->oky);
+    const __m256 Bkz = _mm256_sub_ps(CORNER_ROW(1, q->offz), q->okz);
+    const __m256 Ckx = _mm256_sub_ps(CORNER_ROW(2, q->offx), q->okx);
+    const __m256 Cky = _mm256_sub_ps(CORNER_ROW(2, q->offy), q->oky);
+    const __m256 Ckz = _mm256_sub_ps(CORNER_ROW(2, q->offz), q->okz);
+#undef CORNER_ROW
     /* shear */
     const __m256 Ax = _mm256_sub_ps(Akx, _mm256_mul_ps(q->Sx, Akz));
     const __m256 Ay = _mm256_sub_ps(Aky, _mm256_mul_ps(q->Sy, Akz));
@@ -187,14 +193,38 @@ typedef struct best_source {
     int lane;
 } best_source;
 
-static void leaf_intersect(const isect_scene *s, const isect_wide_bvh *w, uint32_t first,
-                           uint32_t aux, const isect_ray_prep *r, const simd_ray *q, isect_hit *best,
-                           best_source *src)
+/* The spheres and user primitives of a leaf (its generic blocks, after the
+ * triangle blocks): out of line, so that the traversal loop keeps its
+ * broadcast ray constants in registers across the common, triangle-only
+ * leaves (a call would spill and reload all of them). */
+static __attribute__((noinline)) bool leaf_generic_intersect(const isect_scene *s, const isect_block8 *bl,
+                                                           uint32_t nblocks, const isect_ray_prep *r,
+                                                           isect_hit *best)
 {
-    uint32_t ntri = aux & 0xFF, ngen = (aux >> 8) & 0xFF;
-    const __m256 tmin = _mm256_set1_ps(r->ray.tmin);
-    for (uint32_t k = 0; k < ntri; k++) {
-        const isect_block8 *bl = &w->blocks[first + k];
+    bool took = false;
+    for (uint32_t k = 0; k < nblocks; k++, bl++)
+        for (int l = 0; l < ISECT_WIDE && bl->geom_id[l] != ISECT_INVALID_ID; l++)
+            took |= isect__prim_intersect(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r, best);
+    return took;
+}
+
+static __attribute__((noinline)) bool leaf_generic_occluded(const isect_scene *s, const isect_block8 *bl,
+                                                          uint32_t nblocks, const isect_ray_prep *r)
+{
+    for (uint32_t k = 0; k < nblocks; k++, bl++)
+        for (int l = 0; l < ISECT_WIDE && bl->geom_id[l] != ISECT_INVALID_ID; l++)
+            if (isect__prim_occluded(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r))
+                return true;
+    return false;
+}
+
+/* The triangle blocks of a leaf, merged into *best (inlined into the
+ * traversal loop). */
+static inline __attribute__((always_inline)) void
+leaf_triangles_intersect(const isect_block8 *bl, uint32_t ntri, const simd_ray *q, __m256 tmin,
+                         isect_hit *best, best_source *src)
+{
+    for (uint32_t k = 0; k < ntri; k++, bl++) {
         __m256 t, u, v;
         unsigned mask = tri_block_test(bl, q, tmin, _mm256_set1_ps(best->t), &t, &u, &v);
         if (!mask)
@@ -209,29 +239,15 @@ static void leaf_intersect(const isect_scene *s, const isect_wide_bvh *w, uint32
                 *src = (best_source){bl, l};
         }
     }
-    for (uint32_t k = ntri; k < ntri + ngen; k++) {
-        const isect_block8 *bl = &w->blocks[first + k];
-        for (int l = 0; l < ISECT_WIDE && bl->geom_id[l] != ISECT_INVALID_ID; l++)
-            if (isect__prim_intersect(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r, best))
-                *src = (best_source){NULL, 0};
-    }
 }
 
-static bool leaf_occluded(const isect_scene *s, const isect_wide_bvh *w, uint32_t first,
-                          uint32_t aux, const isect_ray_prep *r, const simd_ray *q)
+static inline __attribute__((always_inline)) bool
+leaf_triangles_occluded(const isect_block8 *bl, uint32_t ntri, const simd_ray *q, __m256 tmin, __m256 tmax)
 {
-    uint32_t ntri = aux & 0xFF, ngen = (aux >> 8) & 0xFF;
-    const __m256 tmin = _mm256_set1_ps(r->ray.tmin), tmax = _mm256_set1_ps(r->ray.tmax);
-    for (uint32_t k = 0; k < ntri; k++) {
+    for (uint32_t k = 0; k < ntri; k++, bl++) {
         __m256 t, u, v;
-        if (tri_block_test(&w->blocks[first + k], q, tmin, tmax, &t, &u, &v))
+        if (tri_block_test(bl, q, tmin, tmax, &t, &u, &v))
             return true;
-    }
-    for (uint32_t k = ntri; k < ntri + ngen; k++) {
-        const isect_block8 *bl = &w->blocks[first + k];
-        for (int l = 0; l < ISECT_WIDE && bl->geom_id[l] != ISECT_INVALID_ID; l++)
-            if (isect__prim_occluded(&s->geoms[bl->geom_id[l]], bl->prim_id[l], r))
-                return true;
     }
     return false;
 }
@@ -280,7 +296,13 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
             }
             e = stack[--sp];
         }
-        leaf_intersect(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, &q, best, &src);
+        {
+            const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
+            const uint32_t ntri = e.aux & 0xFF, ngen = (e.aux >> 8) & 0xFF;
+            leaf_triangles_intersect(bl, ntri, &q, tmin, best, &src);
+            if (__builtin_expect(ngen != 0, 0) && leaf_generic_intersect(s, bl + ntri, ngen, r, best))
+                src = (best_source){NULL, 0};
+        }
     next:;
     }
     if (!src.block)
@@ -345,8 +367,14 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
             }
             e = stack[--sp];
         }
-        if (leaf_occluded(s, w, e.ref & ~ISECT_CHILD_LEAF, e.aux, r, &q))
-            return true;
+        {
+            const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
+            const uint32_t ntri = e.aux & 0xFF, ngen = (e.aux >> 8) & 0xFF;
+            if (leaf_triangles_occluded(bl, ntri, &q, tmin, tmax))
+                return true;
+            if (__builtin_expect(ngen != 0, 0) && leaf_generic_occluded(s, bl + ntri, ngen, r))
+                return true;
+        }
     next:;
     }
     return false;
