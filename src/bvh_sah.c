@@ -1,16 +1,27 @@
 /*
- * bvh_sah.c — the binary BVH builder for the DEFAULT and HIGH qualities:
- * top-down binned SAH after Wald, "On fast construction of SAH-based
- * bounding volume hierarchies" (IEEE Symposium on Interactive Ray Tracing
- * 2007): at each node the primitive centroids are binned along each axis,
- * the SAH cost of every bin boundary is evaluated from prefix/suffix sweeps
- * over the bins, and the references are partitioned in place so that every
- * leaf is a contiguous run.
+ * bvh_sah.c — the binary BVH builder for the DEFAULT quality (and HIGH
+ * without spatial splits): top-down binned SAH after Wald, "On fast
+ * construction of SAH-based bounding volume hierarchies" (IEEE Symposium
+ * on Interactive Ray Tracing 2007): at each node the primitive centroids
+ * are binned along each axis, the SAH cost of every bin boundary is
+ * evaluated from prefix/suffix sweeps over the bins, and the references are
+ * partitioned in place so that every leaf is a contiguous run.
  *
- * Parallelism: nodes above a size threshold are built by the calling thread
- * with their binning spread over the threads; below it, subtrees become
- * independent tasks, each built by one thread into its own node arena; the
- * arenas are then concatenated behind the top nodes.
+ * Per node: one binning pass (each reference's box grows the bin of its
+ * centroid on all three axes, 4-wide SIMD), a sweep over the bins (SIMD box
+ * unions, surface areas in float when the node's extents are moderate, in
+ * double otherwise), and one partition pass that also computes both
+ * children's boxes and centroid boxes, so the children need no pass of
+ * their own (as in Wald 2007 and Embree's builders).
+ *
+ * Parallelism: the nodes above a size threshold are split in rounds, one
+ * tree level at a time: a round of fewer nodes than threads bins each of
+ * them on all threads, a larger round splits its nodes in parallel (each by
+ * one thread).  The subtrees below the threshold are independent tasks,
+ * largest first, each writing into its own reserved range of the one node
+ * array, which is then compacted.  Workers never allocate.  The tree is the
+ * same for every thread count: a split depends only on the node's
+ * references (bin merges are min/max and sums).
  *
  * Degenerate input: when the centroids of a node coincide (zero extent on
  * every axis) the node is split in the middle of its list; below level
@@ -31,66 +42,231 @@
 /* subtrees at most this big (and every subtree when single-threaded) are
  * built as one task */
 #define TASK_MIN ((size_t)4096)
+/* surface areas are computed in float when every extent of the node is at
+ * most this (areas * counts stay far from FLT_MAX), otherwise in double */
+#define FLOAT_AREA_MAX 1e12f
 
-typedef struct bin {
-    bbox b; /* primitive bounds */
-    bbox c; /* centroid bounds */
-    uint32_t n;
-} bin;
+#if defined(__GNUC__)
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define ALWAYS_INLINE inline
+#endif
 
-/* ------------------------------------------------------------- arenas */
+/* ------------------------------------------------- 4-lane float vectors */
 
-typedef struct arena {
-    const isect_allocator *alloc;
-    isect_bvh_node *nodes;
-    size_t used, cap;
-    bool oom;
-} arena;
+#if defined(__SSE2__)
+#include <emmintrin.h>
 
-static bool arena_init(arena *a, const isect_allocator *alloc, size_t cap)
+typedef __m128 v4;
+
+/* lanes 0..2 from p[0..2], lane 3 zero (p[3] is readable: an id) */
+static inline v4 v4_load3(const float *p)
 {
-    a->alloc = alloc;
-    a->used = 2; /* slot 0: the (sub)tree root, slot 1: padding */
-    a->cap = cap < 2 ? 2 : cap;
-    a->oom = false;
-    a->nodes = isect__alloc_array(alloc, a->cap, sizeof *a->nodes);
-    if (!a->nodes)
-        return false;
-    memset(&a->nodes[1], 0, sizeof a->nodes[1]);
-    return true;
+    return _mm_and_ps(_mm_loadu_ps(p), _mm_castsi128_ps(_mm_setr_epi32(-1, -1, -1, 0)));
+}
+static inline v4 v4_set1(float x) { return _mm_set1_ps(x); }
+static inline v4 v4_set3(float x, float y, float z) { return _mm_setr_ps(x, y, z, 0.0f); }
+static inline v4 v4_min(v4 a, v4 b) { return _mm_min_ps(a, b); }
+static inline v4 v4_max(v4 a, v4 b) { return _mm_max_ps(a, b); }
+static inline v4 v4_add(v4 a, v4 b) { return _mm_add_ps(a, b); }
+static inline v4 v4_sub(v4 a, v4 b) { return _mm_sub_ps(a, b); }
+static inline v4 v4_mul(v4 a, v4 b) { return _mm_mul_ps(a, b); }
+static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
+/* truncation of lanes already clamped to [0, nb - 1] */
+static inline void v4_trunc(v4 a, int32_t out[4]) { _mm_storeu_si128((__m128i *)out, _mm_cvttps_epi32(a)); }
+/* e0 e1 + e1 e2 + e2 e0, half the area of a box of extents e (lane 3 zero) */
+static inline float v4_half_area(v4 e)
+{
+    v4 p = _mm_mul_ps(e, _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 0, 2, 1))); /* e0e1 e1e2 e2e0 0 */
+    p = _mm_add_ps(p, _mm_movehl_ps(p, p));                               /* e0e1+e2e0, e1e2 */
+    p = _mm_add_ss(p, _mm_shuffle_ps(p, p, _MM_SHUFFLE(1, 1, 1, 1)));
+    return _mm_cvtss_f32(p);
+}
+#else
+typedef struct v4 {
+    float f[4];
+} v4;
+
+static inline v4 v4_load3(const float *p) { return (v4){{p[0], p[1], p[2], 0.0f}}; }
+static inline v4 v4_set1(float x) { return (v4){{x, x, x, x}}; }
+static inline v4 v4_set3(float x, float y, float z) { return (v4){{x, y, z, 0.0f}}; }
+#define V4_LANES(expr)                                                                             \
+    v4 r;                                                                                          \
+    for (int k = 0; k < 4; k++)                                                                    \
+        r.f[k] = (expr);                                                                           \
+    return r
+static inline v4 v4_min(v4 a, v4 b) { V4_LANES(a.f[k] < b.f[k] ? a.f[k] : b.f[k]); }
+static inline v4 v4_max(v4 a, v4 b) { V4_LANES(a.f[k] > b.f[k] ? a.f[k] : b.f[k]); }
+static inline v4 v4_add(v4 a, v4 b) { V4_LANES(a.f[k] + b.f[k]); }
+static inline v4 v4_sub(v4 a, v4 b) { V4_LANES(a.f[k] - b.f[k]); }
+static inline v4 v4_mul(v4 a, v4 b) { V4_LANES(a.f[k] * b.f[k]); }
+#undef V4_LANES
+static inline void v4_store(float *p, v4 a) { memcpy(p, a.f, sizeof a.f); }
+static inline void v4_trunc(v4 a, int32_t out[4])
+{
+    for (int k = 0; k < 4; k++)
+        out[k] = (int32_t)a.f[k];
+}
+static inline float v4_half_area(v4 e) { return (e.f[0] * e.f[1] + e.f[2] * e.f[0]) + e.f[1] * e.f[2]; }
+#endif
+
+/* the centroid of box [lo, hi] with the operations of ref_centroid */
+static inline v4 v4_centroid(v4 lo, v4 hi)
+{
+    const v4 m = v4_set1(0.5f * FLT_MAX), nm = v4_set1(-0.5f * FLT_MAX), half = v4_set1(0.5f);
+    return v4_add(v4_mul(half, v4_min(v4_max(lo, nm), m)), v4_mul(half, v4_min(v4_max(hi, nm), m)));
 }
 
-/* index of a new child pair (even), or 0 when out of memory */
-static uint32_t arena_pair(arena *a)
+/* the centroid as v4_centroid computes it, without the clamping to
+ * +-FLT_MAX/2 (no-clamp: the node's box is within those bounds) */
+static ALWAYS_INLINE v4 centroid_of(v4 lo, v4 hi, bool clamp)
 {
-    if (a->oom)
-        return 0;
-    if (a->used + 2 > a->cap) {
-        size_t cap = a->cap + a->cap / 2 + 64;
-        isect_bvh_node *n = isect__alloc_array(a->alloc, cap, sizeof *n);
-        if (!n) {
-            a->oom = true;
-            return 0;
+    if (clamp)
+        return v4_centroid(lo, hi);
+    const v4 half = v4_set1(0.5f);
+    return v4_add(v4_mul(half, lo), v4_mul(half, hi));
+}
+
+static inline void v4_to_box(v4 lo, v4 hi, bbox *b)
+{
+    float t[4];
+    v4_store(t, lo);
+    memcpy(b->lo, t, sizeof b->lo);
+    v4_store(t, hi);
+    memcpy(b->hi, t, sizeof b->hi);
+}
+
+/* ------------------------------------------------------------- binning */
+
+/* the bins of a node: per axis and bin, the bounds of the boxes whose
+ * centroid falls in it (lane 3 zero) and their count */
+typedef struct binset {
+    v4 lo[3][MAX_BINS], hi[3][MAX_BINS];
+    uint32_t n[3][MAX_BINS];
+} binset;
+
+typedef struct bin_setup {
+    unsigned nb;
+    float lo[3], scale[3];
+    bool active[3];
+} bin_setup;
+
+static void bins_clear(binset *b, unsigned nb)
+{
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    for (int a = 0; a < 3; a++)
+        for (unsigned i = 0; i < nb; i++) {
+            b->lo[a][i] = pinf;
+            b->hi[a][i] = ninf;
+            b->n[a][i] = 0;
         }
-        memcpy(n, a->nodes, a->used * sizeof *n);
-        isect__free(a->alloc, a->nodes);
-        a->nodes = n;
-        a->cap = cap;
+}
+
+static void bins_merge(binset *dst, const binset *src, unsigned nb)
+{
+    for (int a = 0; a < 3; a++)
+        for (unsigned i = 0; i < nb; i++) {
+            dst->lo[a][i] = v4_min(dst->lo[a][i], src->lo[a][i]);
+            dst->hi[a][i] = v4_max(dst->hi[a][i], src->hi[a][i]);
+            dst->n[a][i] += src->n[a][i];
+        }
+}
+
+/* the bin coordinate of centroid c on every axis, clamped to [0, nb - 1]
+ * (NaN -> 0); its truncation is the bin */
+static inline v4 bin_coord(v4 c, v4 origin, v4 scale, v4 top)
+{
+    return v4_min(v4_max(v4_mul(v4_sub(c, origin), scale), v4_set1(0.0f)), top);
+}
+
+/* grow b by refs[begin, end) (an inactive axis collects everything in bin 0) */
+static ALWAYS_INLINE void bin_refs_impl(const isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs,
+                                        binset *b, bool clamp)
+{
+    const v4 origin = v4_set3(bs->lo[0], bs->lo[1], bs->lo[2]);
+    const v4 scale = v4_set3(bs->scale[0], bs->scale[1], bs->scale[2]);
+    const v4 top = v4_set1((float)(bs->nb - 1));
+    size_t i = begin;
+    /* two references at a time: independent bin updates overlap */
+    for (; i + 1 < end; i += 2) {
+        const v4 lo0 = v4_load3(refs[i].lo), hi0 = v4_load3(refs[i].hi);
+        const v4 lo1 = v4_load3(refs[i + 1].lo), hi1 = v4_load3(refs[i + 1].hi);
+        int32_t k0[4], k1[4];
+        v4_trunc(bin_coord(centroid_of(lo0, hi0, clamp), origin, scale, top), k0);
+        v4_trunc(bin_coord(centroid_of(lo1, hi1, clamp), origin, scale, top), k1);
+        for (int a = 0; a < 3; a++) {
+            b->lo[a][k0[a]] = v4_min(b->lo[a][k0[a]], lo0);
+            b->hi[a][k0[a]] = v4_max(b->hi[a][k0[a]], hi0);
+            b->n[a][k0[a]]++;
+            b->lo[a][k1[a]] = v4_min(b->lo[a][k1[a]], lo1);
+            b->hi[a][k1[a]] = v4_max(b->hi[a][k1[a]], hi1);
+            b->n[a][k1[a]]++;
+        }
     }
-    uint32_t i = (uint32_t)a->used;
-    a->used += 2;
-    return i;
+    for (; i < end; i++) {
+        const v4 lo = v4_load3(refs[i].lo), hi = v4_load3(refs[i].hi);
+        int32_t k[4];
+        v4_trunc(bin_coord(centroid_of(lo, hi, clamp), origin, scale, top), k);
+        for (int a = 0; a < 3; a++) {
+            b->lo[a][k[a]] = v4_min(b->lo[a][k[a]], lo);
+            b->hi[a][k[a]] = v4_max(b->hi[a][k[a]], hi);
+            b->n[a][k[a]]++;
+        }
+    }
+}
+
+/* clamp: the centroids need clamping to +-FLT_MAX/2 (the node's box is not within) */
+static void bin_refs(const isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs, binset *b,
+                     bool clamp)
+{
+    if (clamp)
+        bin_refs_impl(refs, begin, end, bs, b, true);
+    else
+        bin_refs_impl(refs, begin, end, bs, b, false);
+}
+
+typedef struct par_bin_job {
+    const isect_prim_ref *refs;
+    size_t begin, chunk;
+    const bin_setup *bs;
+    binset *scratch;
+    bool clamp;
+} par_bin_job;
+
+static void par_bin_range(void *ctx, size_t b, size_t e)
+{
+    par_bin_job *job = ctx;
+    binset *bins = job->scratch + b / job->chunk;
+    bins_clear(bins, job->bs->nb);
+    bin_refs(job->refs, job->begin + b, job->begin + e, job->bs, bins, job->clamp);
 }
 
 /* ------------------------------------------------------------ context */
 
-typedef struct task {
-    uint32_t slot; /* the subtree root's slot in the top arena */
+typedef struct split {
+    bool leaf;
+    size_t mid;
+    bbox lb, lc, rb, rc;
+} split;
+
+/* A node of the top rounds, or a subtree task. */
+typedef struct job {
+    uint32_t slot; /* its node's slot in the top nodes */
     size_t begin, end;
     bbox nb, cb;
     unsigned level;
-    arena ar; /* the subtree, root in ar.nodes[0] */
-} task;
+    split sp;           /* top rounds: the split */
+    isect_bvh_node root; /* task: the subtree root */
+    isect_bvh_node *out; /* task: its child pairs, out[l - 2] for local slot l */
+    size_t base;        /* task: global index of out[0] */
+    size_t used, cap;   /* task: local slots used and reserved (2 root and padding) */
+    bool overflow;      /* task: more nodes than reserved (cannot happen) */
+} job;
+
+typedef struct job_list {
+    job *v;
+    size_t n, cap;
+} job_list;
 
 typedef struct build_ctx {
     const isect_allocator *alloc;
@@ -99,147 +275,27 @@ typedef struct build_ctx {
     unsigned max_leaf;
     unsigned threads;
     size_t task_max; /* subtrees of at most this many prims become tasks */
-    bin *par_bins;   /* PAR_BIN_CHUNKS * 3 * MAX_BINS scratch, or NULL */
-    task *tasks;
-    size_t task_count, task_cap;
-    bool oom;
+    binset *par_bins; /* PAR_BIN_CHUNKS binsets, or NULL */
 } build_ctx;
 
-typedef struct split {
-    bool leaf;
-    size_t mid;
-    bbox lb, lc, rb, rc;
-} split;
-
-/* bin of centroid coordinate c on an axis with origin lo and scale; NaN- and
- * overflow-safe (no float-to-int conversion of an out-of-range value) */
-static inline unsigned bin_of(float c, float lo, float scale, unsigned nb)
+static bool list_push(const isect_allocator *alloc, job_list *l, const job *j)
 {
-    float f = (c - lo) * scale;
-    if (!(f > 0.0f))
-        return 0;
-    if (!(f < (float)(nb - 1)))
-        return nb - 1;
-    return (unsigned)f;
-}
-
-typedef struct bin_setup {
-    unsigned nb;
-    float lo[3], scale[3];
-    bool active[3];
-} bin_setup;
-
-static void bin_clear(bin *bins, unsigned nb)
-{
-    for (unsigned i = 0; i < 3 * nb; i++) {
-        box_empty(&bins[i].b);
-        box_empty(&bins[i].c);
-        bins[i].n = 0;
+    if (l->n == l->cap) {
+        size_t cap = l->cap ? 2 * l->cap : 64;
+        job *v = isect__alloc_array(alloc, cap, sizeof *v);
+        if (!v)
+            return false;
+        if (l->n)
+            memcpy(v, l->v, l->n * sizeof *v);
+        isect__free(alloc, l->v);
+        l->v = v;
+        l->cap = cap;
     }
+    l->v[l->n++] = *j;
+    return true;
 }
 
-#if defined(__SSE2__)
-/*
- * Binning with SSE: one reference's box and centroid as 4-lane vectors, its
- * bin on all three axes at once, and the bins' boxes grown with min/max
- * (lane 3 is padding).  The centroid and bin arithmetic are the float
- * operations of ref_centroid and bin_of, so every reference lands in the
- * bin the partition step will compute for it.
- */
-#include <emmintrin.h>
-
-static void bin_refs(const isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs, bin *bins)
-{
-    const unsigned nb = bs->nb;
-    __m128 blo[3][MAX_BINS], bhi[3][MAX_BINS], clo[3][MAX_BINS], chi[3][MAX_BINS];
-    uint32_t cnt[3][MAX_BINS];
-    const __m128 pinf = _mm_set1_ps(INFINITY), ninf = _mm_set1_ps(-INFINITY);
-    for (int a = 0; a < 3; a++)
-        for (unsigned i = 0; i < nb; i++) {
-            blo[a][i] = clo[a][i] = pinf;
-            bhi[a][i] = chi[a][i] = ninf;
-            cnt[a][i] = 0;
-        }
-    const __m128 half = _mm_set1_ps(0.5f), lim = _mm_set1_ps(FLT_MAX / 2);
-    const __m128 nlim = _mm_set1_ps(-FLT_MAX / 2), zero = _mm_setzero_ps();
-    const __m128 top = _mm_set1_ps((float)(nb - 1));
-    const __m128 lo0 = _mm_setr_ps(bs->lo[0], bs->lo[1], bs->lo[2], 0.0f);
-    const __m128 sc = _mm_setr_ps(bs->scale[0], bs->scale[1], bs->scale[2], 0.0f);
-    for (size_t i = begin; i < end; i++) {
-        const isect_prim_ref *r = &refs[i];
-        __m128 lo = _mm_loadu_ps(r->lo), hi = _mm_loadu_ps(r->hi); /* lane 3: an id, unused */
-        __m128 cl = _mm_min_ps(_mm_max_ps(lo, nlim), lim), ch = _mm_min_ps(_mm_max_ps(hi, nlim), lim);
-        __m128 c = _mm_add_ps(_mm_mul_ps(half, cl), _mm_mul_ps(half, ch));
-        __m128 f = _mm_mul_ps(_mm_sub_ps(c, lo0), sc);
-        f = _mm_min_ps(_mm_max_ps(f, zero), top); /* NaN -> 0, as in bin_of */
-        int idx[4];
-        _mm_storeu_si128((__m128i *)idx, _mm_cvttps_epi32(f));
-        for (int a = 0; a < 3; a++) {
-            unsigned k = (unsigned)idx[a];
-            blo[a][k] = _mm_min_ps(blo[a][k], lo);
-            bhi[a][k] = _mm_max_ps(bhi[a][k], hi);
-            clo[a][k] = _mm_min_ps(clo[a][k], c);
-            chi[a][k] = _mm_max_ps(chi[a][k], c);
-            cnt[a][k]++;
-        }
-    }
-    for (int a = 0; a < 3; a++) {
-        if (!bs->active[a])
-            continue;
-        for (unsigned k = 0; k < nb; k++) {
-            bin *b = &bins[a * nb + k];
-            float t[4];
-            b->n += cnt[a][k];
-            _mm_storeu_ps(t, blo[a][k]);
-            for (int j = 0; j < 3; j++)
-                b->b.lo[j] = t[j] < b->b.lo[j] ? t[j] : b->b.lo[j];
-            _mm_storeu_ps(t, bhi[a][k]);
-            for (int j = 0; j < 3; j++)
-                b->b.hi[j] = t[j] > b->b.hi[j] ? t[j] : b->b.hi[j];
-            _mm_storeu_ps(t, clo[a][k]);
-            for (int j = 0; j < 3; j++)
-                b->c.lo[j] = t[j] < b->c.lo[j] ? t[j] : b->c.lo[j];
-            _mm_storeu_ps(t, chi[a][k]);
-            for (int j = 0; j < 3; j++)
-                b->c.hi[j] = t[j] > b->c.hi[j] ? t[j] : b->c.hi[j];
-        }
-    }
-}
-#else
-static void bin_refs(const isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs, bin *bins)
-{
-    const unsigned nb = bs->nb;
-    for (size_t i = begin; i < end; i++) {
-        const isect_prim_ref *r = &refs[i];
-        float c[3];
-        ref_centroid(r, c);
-        for (int a = 0; a < 3; a++) {
-            if (!bs->active[a])
-                continue;
-            bin *b = &bins[a * nb + bin_of(c[a], bs->lo[a], bs->scale[a], nb)];
-            b->n++;
-            box_grow(&b->b, r->lo, r->hi);
-            box_grow(&b->c, c, c);
-        }
-    }
-}
-#endif
-
-typedef struct par_bin_job {
-    const isect_prim_ref *refs;
-    size_t begin, chunk;
-    const bin_setup *bs;
-    bin *scratch;
-} par_bin_job;
-
-static void par_bin_range(void *ctx, size_t b, size_t e)
-{
-    par_bin_job *job = ctx;
-    bin *bins = job->scratch + (b / job->chunk) * 3 * MAX_BINS;
-    bin_clear(bins, job->bs->nb);
-    bin_refs(job->refs, job->begin + b, job->begin + e, job->bs, bins);
-}
-
+/* ------------------------------------------------------ median splits */
 
 static inline float centroid_axis(const isect_prim_ref *r, int a)
 {
@@ -286,7 +342,7 @@ static void select_nth(isect_prim_ref *refs, size_t begin, size_t end, size_t k,
 
 /* Median split (by index, after selecting on the widest centroid axis when
  * there is one). */
-static void median_split(build_ctx *ctx, size_t begin, size_t end, const bbox *cb, split *sp)
+static void median_split(const build_ctx *ctx, size_t begin, size_t end, const bbox *cb, split *sp)
 {
     int axis = -1;
     double best = 0.0;
@@ -305,10 +361,287 @@ static void median_split(build_ctx *ctx, size_t begin, size_t end, const bbox *c
     bounds_of(ctx->refs, sp->mid, end, &sp->rb, &sp->rc);
 }
 
+
+/* half the surface area of [lo, hi] in double, on the box clamped to
+ * +-FLT_MAX (box_area), for nodes too large for the float sweep */
+static double half_area_double(v4 lo, v4 hi)
+{
+    bbox b;
+    v4_to_box(lo, hi, &b);
+    return 0.5 * box_area(&b);
+}
+
+typedef struct best_split {
+    int axis; /* -1: none */
+    unsigned plane;
+    double cost; /* sum over both sides of half area * count */
+} best_split;
+
+/* The SAH sweep: the cost of splitting before bin p, p in 1..nb-1, on each
+ * active axis; equal costs (e.g. zero-area primitives) prefer the more
+ * balanced split, then the lower axis and plane.  This one computes the
+ * areas in double (nodes with huge extents), sweep_float below in float. */
+static best_split sweep_double(const binset *b, const bin_setup *bs, size_t n)
+{
+    const unsigned nb = bs->nb;
+    best_split best = {-1, 0, INFINITY};
+    size_t best_imb = SIZE_MAX;
+    double right_cost[MAX_BINS];
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    for (int a = 0; a < 3; a++) {
+        if (!bs->active[a])
+            continue;
+        v4 lo = pinf, hi = ninf;
+        size_t cnt = 0;
+        for (unsigned p = nb - 1; p >= 1; p--) {
+            lo = v4_min(lo, b->lo[a][p]);
+            hi = v4_max(hi, b->hi[a][p]);
+            cnt += b->n[a][p];
+            double ha = cnt ? half_area_double(lo, hi) : 0.0;
+            right_cost[p] = cnt ? ha * (double)cnt : -1.0;
+        }
+        lo = pinf;
+        hi = ninf;
+        cnt = 0;
+        for (unsigned p = 1; p < nb; p++) {
+            lo = v4_min(lo, b->lo[a][p - 1]);
+            hi = v4_max(hi, b->hi[a][p - 1]);
+            cnt += b->n[a][p - 1];
+            if (cnt == 0 || right_cost[p] < 0.0)
+                continue;
+            double ha = half_area_double(lo, hi);
+            double c = ha * (double)cnt + right_cost[p];
+            size_t imb = cnt > n - cnt ? 2 * cnt - n : n - 2 * cnt;
+            if (c < best.cost || (c == best.cost && imb < best_imb)) {
+                best_imb = imb;
+                best.cost = c;
+                best.axis = a;
+                best.plane = p;
+            }
+        }
+    }
+    return best;
+}
+
+static best_split sweep_float(const binset *b, const bin_setup *bs, size_t n)
+{
+    const unsigned nb = bs->nb;
+    best_split best = {-1, 0, INFINITY};
+    float best_cost = INFINITY;
+    size_t best_imb = SIZE_MAX;
+    float right_cost[MAX_BINS];
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    for (int a = 0; a < 3; a++) {
+        if (!bs->active[a])
+            continue;
+        v4 lo = pinf, hi = ninf;
+        uint32_t cnt = 0;
+        for (unsigned p = nb - 1; p >= 1; p--) {
+            lo = v4_min(lo, b->lo[a][p]);
+            hi = v4_max(hi, b->hi[a][p]);
+            cnt += b->n[a][p];
+            right_cost[p] = cnt ? v4_half_area(v4_sub(hi, lo)) * (float)cnt : -1.0f;
+        }
+        lo = pinf;
+        hi = ninf;
+        cnt = 0;
+        for (unsigned p = 1; p < nb; p++) {
+            lo = v4_min(lo, b->lo[a][p - 1]);
+            hi = v4_max(hi, b->hi[a][p - 1]);
+            cnt += b->n[a][p - 1];
+            if (cnt == 0 || right_cost[p] < 0.0f)
+                continue;
+            float c = v4_half_area(v4_sub(hi, lo)) * (float)cnt + right_cost[p];
+            if (c <= best_cost) {
+                size_t imb = cnt > n - cnt ? 2 * (size_t)cnt - n : n - 2 * (size_t)cnt;
+                if (c < best_cost || imb < best_imb) {
+                    best_imb = imb;
+                    best_cost = c;
+                    best.axis = a;
+                    best.plane = p;
+                }
+            }
+        }
+    }
+    best.cost = best_cost;
+    return best;
+}
+
+/* whether a reference goes left: its bin on axis a (as bin_refs computes
+ * it) is below plane, i.e. its bin coordinate is not >= plane (NaN: bin 0) */
+static ALWAYS_INLINE bool goes_left(const isect_prim_ref *r, int a, float origin, float scale, float plane,
+                                    bool clamp)
+{
+    float lo = r->lo[a], hi = r->hi[a];
+    if (clamp) {
+        lo = clamp_half(lo);
+        hi = clamp_half(hi);
+    }
+    return !((0.5f * lo + 0.5f * hi - origin) * scale >= plane);
+}
+
+/* Partition refs[begin, end) by bin < plane on axis a (the bins of bs),
+ * computing both sides' boxes and centroid boxes on the way (into sp);
+ * returns the first index of the right side. */
+static ALWAYS_INLINE size_t partition_impl(isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs,
+                                           int a, unsigned plane, split *sp, bool clamp)
+{
+    const float origin = bs->lo[a], scale = bs->scale[a], pl = (float)plane;
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    v4 llo = pinf, lhi = ninf, lclo = pinf, lchi = ninf;
+    v4 rlo = pinf, rhi = ninf, rclo = pinf, rchi = ninf;
+    size_t i = begin, j = end;
+    for (;;) {
+        while (i < j && goes_left(&refs[i], a, origin, scale, pl, clamp)) {
+            const v4 lo = v4_load3(refs[i].lo), hi = v4_load3(refs[i].hi), c = centroid_of(lo, hi, clamp);
+            llo = v4_min(llo, lo);
+            lhi = v4_max(lhi, hi);
+            lclo = v4_min(lclo, c);
+            lchi = v4_max(lchi, c);
+            i++;
+        }
+        while (i < j && !goes_left(&refs[j - 1], a, origin, scale, pl, clamp)) {
+            const v4 lo = v4_load3(refs[j - 1].lo), hi = v4_load3(refs[j - 1].hi), c = centroid_of(lo, hi, clamp);
+            rlo = v4_min(rlo, lo);
+            rhi = v4_max(rhi, hi);
+            rclo = v4_min(rclo, c);
+            rchi = v4_max(rchi, c);
+            j--;
+        }
+        if (i == j)
+            break;
+        /* refs[i] goes right, refs[j - 1] left (i < j - 1: the scans stopped on different refs) */
+        swap_ref(&refs[i], &refs[j - 1]);
+        {
+            const v4 lo = v4_load3(refs[i].lo), hi = v4_load3(refs[i].hi), c = centroid_of(lo, hi, clamp);
+            llo = v4_min(llo, lo);
+            lhi = v4_max(lhi, hi);
+            lclo = v4_min(lclo, c);
+            lchi = v4_max(lchi, c);
+        }
+        {
+            const v4 lo = v4_load3(refs[j - 1].lo), hi = v4_load3(refs[j - 1].hi), c = centroid_of(lo, hi, clamp);
+            rlo = v4_min(rlo, lo);
+            rhi = v4_max(rhi, hi);
+            rclo = v4_min(rclo, c);
+            rchi = v4_max(rchi, c);
+        }
+        i++;
+        j--;
+    }
+    v4_to_box(llo, lhi, &sp->lb);
+    v4_to_box(lclo, lchi, &sp->lc);
+    v4_to_box(rlo, rhi, &sp->rb);
+    v4_to_box(rclo, rchi, &sp->rc);
+    return i;
+}
+
+static size_t partition(isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs, int a,
+                        unsigned plane, split *sp, bool clamp)
+{
+    if (clamp)
+        return partition_impl(refs, begin, end, bs, a, plane, sp, true);
+    return partition_impl(refs, begin, end, bs, a, plane, sp, false);
+}
+
+/* Nodes of at most this many references are split exactly: every object
+ * split of the centroid order on each axis is evaluated (no bins).  With
+ * few references that is cheaper than clearing and sweeping one bin per
+ * reference, and never a worse split. */
+#define SMALL_EXACT 16
+
+/* The exact split of a node of 2..SMALL_EXACT references with at least one
+ * active axis and moderate extents (areas in float); the reference order
+ * on an axis is by centroid coordinate, ties by position.  Returns false (no split found:
+ * cannot happen) or sets *best, the order of best.axis in ord. */
+static bool small_sweep(const isect_prim_ref *r, size_t n, const bool active[3], bool clamp,
+                        best_split *best, uint8_t ord[SMALL_EXACT])
+{
+    v4 lo[SMALL_EXACT], hi[SMALL_EXACT];
+    float cen[3][SMALL_EXACT];
+    for (size_t i = 0; i < n; i++) {
+        lo[i] = v4_load3(r[i].lo);
+        hi[i] = v4_load3(r[i].hi);
+        float c[4];
+        v4_store(c, centroid_of(lo[i], hi[i], clamp));
+        for (int a = 0; a < 3; a++)
+            cen[a][i] = c[a];
+    }
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    float best_cost = INFINITY;
+    size_t best_imb = SIZE_MAX;
+    best->axis = -1;
+    for (int a = 0; a < 3; a++) {
+        if (!active[a])
+            continue;
+        uint8_t o[SMALL_EXACT];
+        for (size_t i = 0; i < n; i++) {
+            /* insertion sort, stable */
+            size_t k = i;
+            while (k > 0 && cen[a][o[k - 1]] > cen[a][i]) {
+                o[k] = o[k - 1];
+                k--;
+            }
+            o[k] = (uint8_t)i;
+        }
+        float right_cost[SMALL_EXACT];
+        v4 l = pinf, h = ninf;
+        for (size_t k = n - 1; k >= 1; k--) {
+            l = v4_min(l, lo[o[k]]);
+            h = v4_max(h, hi[o[k]]);
+            right_cost[k] = v4_half_area(v4_sub(h, l)) * (float)(n - k);
+        }
+        l = pinf;
+        h = ninf;
+        for (size_t k = 1; k < n; k++) {
+            l = v4_min(l, lo[o[k - 1]]);
+            h = v4_max(h, hi[o[k - 1]]);
+            float c = v4_half_area(v4_sub(h, l)) * (float)k + right_cost[k];
+            size_t imb = 2 * k > n ? 2 * k - n : n - 2 * k;
+            if (c < best_cost || (c == best_cost && imb < best_imb)) {
+                best_cost = c;
+                best_imb = imb;
+                best->axis = a;
+                best->plane = (unsigned)k;
+                memcpy(ord, o, n);
+            }
+        }
+    }
+    best->cost = best_cost;
+    return best->axis >= 0;
+}
+
+/* Reorder refs[begin, end) into ord (n <= SMALL_EXACT) and split it at
+ * begin + k, with the children's boxes. */
+static void small_partition(isect_prim_ref *refs, size_t begin, size_t end, const uint8_t *ord, size_t k,
+                            bool clamp, split *sp)
+{
+    const size_t n = end - begin;
+    isect_prim_ref tmp[SMALL_EXACT];
+    memcpy(tmp, &refs[begin], n * sizeof *tmp);
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    v4 blo[2] = {pinf, pinf}, bhi[2] = {ninf, ninf}, clo[2] = {pinf, pinf}, chi[2] = {ninf, ninf};
+    for (size_t i = 0; i < n; i++) {
+        refs[begin + i] = tmp[ord[i]];
+        const v4 lo = v4_load3(tmp[ord[i]].lo), hi = v4_load3(tmp[ord[i]].hi), c = centroid_of(lo, hi, clamp);
+        const int side = i >= k;
+        blo[side] = v4_min(blo[side], lo);
+        bhi[side] = v4_max(bhi[side], hi);
+        clo[side] = v4_min(clo[side], c);
+        chi[side] = v4_max(chi[side], c);
+    }
+    sp->leaf = false;
+    sp->mid = begin + k;
+    v4_to_box(blo[0], bhi[0], &sp->lb);
+    v4_to_box(clo[0], chi[0], &sp->lc);
+    v4_to_box(blo[1], bhi[1], &sp->rb);
+    v4_to_box(clo[1], chi[1], &sp->rc);
+}
+
 /* Decide how to split node [begin, end) with bounds nb, centroid bounds cb
  * at `level` (the root is level 1), and partition the references
  * accordingly.  `parallel`: bin on several threads when the node is big. */
-static split do_split(build_ctx *ctx, bin *bins, size_t begin, size_t end, const bbox *nb,
+static split do_split(const build_ctx *ctx, binset *bins, size_t begin, size_t end, const bbox *nb,
                       const bbox *cb, unsigned level, bool parallel)
 {
     split sp;
@@ -334,6 +667,31 @@ static split do_split(build_ctx *ctx, bin *bins, size_t begin, size_t end, const
         return sp;
     }
 
+    /* the centroids need no clamping when the node's box is within +-FLT_MAX/2 */
+    bool clamp = false, in_float = true;
+    for (int k = 0; k < 3; k++) {
+        clamp |= !(nb->lo[k] >= -0.5f * FLT_MAX && nb->hi[k] <= 0.5f * FLT_MAX);
+        in_float &= nb->hi[k] - nb->lo[k] <= FLOAT_AREA_MAX; /* false for NaN and infinities too */
+    }
+
+    if (n <= SMALL_EXACT && in_float) {
+        best_split best;
+        uint8_t ord[SMALL_EXACT];
+        if (small_sweep(ctx->refs + begin, n, bs.active, clamp, &best, ord)) {
+            if (n <= ctx->max_leaf) {
+                const double area = box_area(nb);
+                double leaf_cost = SAH_ISECT * (double)n;
+                double split_cost = area > 0.0 ? SAH_TRAV + SAH_ISECT * 2.0 * best.cost / area : SAH_TRAV + leaf_cost;
+                if (leaf_cost <= split_cost) {
+                    sp.leaf = true;
+                    return sp;
+                }
+            }
+            small_partition(ctx->refs, begin, end, ord, best.plane, clamp, &sp);
+            return sp;
+        }
+    }
+
     unsigned nbins = ctx->bins;
     if (n < nbins)
         nbins = n < 4 ? 4 : (unsigned)n;
@@ -352,60 +710,18 @@ static split do_split(build_ctx *ctx, bin *bins, size_t begin, size_t end, const
         if ((n + chunk - 1) / chunk > PAR_BIN_CHUNKS)
             chunk = (n + PAR_BIN_CHUNKS - 1) / PAR_BIN_CHUNKS;
         size_t chunks = (n + chunk - 1) / chunk;
-        par_bin_job job = {ctx->refs, begin, chunk, &bs, ctx->par_bins};
-        isect__parallel_for(n, chunk, ctx->threads, par_bin_range, &job);
-        bin_clear(bins, nbins);
-        for (size_t c = 0; c < chunks; c++) {
-            const bin *src = ctx->par_bins + c * 3 * MAX_BINS;
-            for (unsigned i = 0; i < 3 * nbins; i++) {
-                bins[i].n += src[i].n;
-                box_union(&bins[i].b, &src[i].b);
-                box_union(&bins[i].c, &src[i].c);
-            }
-        }
+        par_bin_job pj = {ctx->refs, begin, chunk, &bs, ctx->par_bins, clamp};
+        isect__parallel_for(n, chunk, ctx->threads, par_bin_range, &pj);
+        bins_clear(bins, nbins);
+        for (size_t c = 0; c < chunks; c++)
+            bins_merge(bins, &ctx->par_bins[c], nbins);
     } else {
-        bin_clear(bins, nbins);
-        bin_refs(ctx->refs, begin, end, &bs, bins);
+        bins_clear(bins, nbins);
+        bin_refs(ctx->refs, begin, end, &bs, bins, clamp);
     }
 
-    /* SAH sweep per axis: cost of splitting before bin p, p in 1..nbins-1 */
-    const double area = box_area(nb);
-    double best_cost = INFINITY;
-    int best_axis = -1;
-    unsigned best_plane = 0;
-    size_t best_imb = SIZE_MAX;
-    double right_cost[MAX_BINS];
-    for (int a = 0; a < 3; a++) {
-        if (!bs.active[a])
-            continue;
-        const bin *ab = bins + a * nbins;
-        bbox acc;
-        box_empty(&acc);
-        size_t cnt = 0;
-        for (unsigned p = nbins - 1; p >= 1; p--) {
-            box_union(&acc, &ab[p].b);
-            cnt += ab[p].n;
-            right_cost[p] = cnt ? box_area(&acc) * (double)cnt : -1.0;
-        }
-        box_empty(&acc);
-        cnt = 0;
-        for (unsigned p = 1; p < nbins; p++) {
-            box_union(&acc, &ab[p - 1].b);
-            cnt += ab[p - 1].n;
-            if (cnt == 0 || right_cost[p] < 0.0)
-                continue;
-            double c = box_area(&acc) * (double)cnt + right_cost[p];
-            /* equal costs (e.g. zero-area primitives): prefer the more balanced split */
-            size_t imb = cnt > n - cnt ? 2 * cnt - n : n - 2 * cnt;
-            if (c < best_cost || (c == best_cost && imb < best_imb)) {
-                best_imb = imb;
-                best_cost = c;
-                best_axis = a;
-                best_plane = p;
-            }
-        }
-    }
-    if (best_axis < 0) {
+    const best_split best = in_float ? sweep_float(bins, &bs, n) : sweep_double(bins, &bs, n);
+    if (best.axis < 0) {
         /* cannot happen with a non-zero extent; split anyway */
         if (n <= ctx->max_leaf) {
             sp.leaf = true;
@@ -416,43 +732,17 @@ static split do_split(build_ctx *ctx, bin *bins, size_t begin, size_t end, const
     }
     if (n <= ctx->max_leaf) {
         /* leaf if it is no more expensive than the best split */
+        const double area = box_area(nb);
         double leaf_cost = SAH_ISECT * (double)n;
-        double split_cost = area > 0.0 ? SAH_TRAV + SAH_ISECT * best_cost / area : SAH_TRAV + leaf_cost;
+        double split_cost = area > 0.0 ? SAH_TRAV + SAH_ISECT * 2.0 * best.cost / area : SAH_TRAV + leaf_cost;
         if (leaf_cost <= split_cost) {
             sp.leaf = true;
             return sp;
         }
     }
 
-    /* partition by the chosen plane */
-    const int a = best_axis;
-    const float blo = bs.lo[a], bsc = bs.scale[a];
-    isect_prim_ref *refs = ctx->refs;
-    size_t i = begin, j = end;
-    while (i < j) {
-        if (bin_of(centroid_axis(&refs[i], a), blo, bsc, nbins) < best_plane) {
-            i++;
-        } else {
-            j--;
-            swap_ref(&refs[i], &refs[j]);
-        }
-    }
     sp.leaf = false;
-    sp.mid = i;
-    const bin *ab = bins + a * nbins;
-    box_empty(&sp.lb);
-    box_empty(&sp.lc);
-    box_empty(&sp.rb);
-    box_empty(&sp.rc);
-    for (unsigned p = 0; p < nbins; p++) {
-        if (p < best_plane) {
-            box_union(&sp.lb, &ab[p].b);
-            box_union(&sp.lc, &ab[p].c);
-        } else {
-            box_union(&sp.rb, &ab[p].b);
-            box_union(&sp.rc, &ab[p].c);
-        }
-    }
+    sp.mid = partition(ctx->refs, begin, end, &bs, best.axis, best.plane, &sp, clamp);
     if (sp.mid == begin || sp.mid == end) {
         /* defensive: never recurse on an unchanged range */
         median_split(ctx, begin, end, cb, &sp);
@@ -460,126 +750,133 @@ static split do_split(build_ctx *ctx, bin *bins, size_t begin, size_t end, const
     return sp;
 }
 
+/* ------------------------------------------------------------ subtrees */
 
-/* Serial subtree build into arena `ar`, the node at `slot` getting box nb. */
-static void build_rec(build_ctx *ctx, arena *ar, bin *bins, uint32_t slot, size_t begin, size_t end,
-                      const bbox *nb, const bbox *cb, unsigned level)
+/* Serial subtree build of task t; *node is the node of [begin, end)
+ * (t->root or one of t->out), which gets box nb. */
+static void build_rec(const build_ctx *ctx, job *t, binset *bins, isect_bvh_node *node, size_t begin,
+                      size_t end, const bbox *nb, const bbox *cb, unsigned level)
 {
-    set_box(&ar->nodes[slot], nb);
+    set_box(node, nb);
     split sp = do_split(ctx, bins, begin, end, nb, cb, level, false);
+    if (!sp.leaf && t->used + 2 > t->cap) {
+        t->overflow = true; /* cannot happen: a subtree of m prims has at most m - 1 interior nodes */
+        sp.leaf = true;
+    }
     if (sp.leaf) {
-        ar->nodes[slot].index = (uint32_t)begin;
-        ar->nodes[slot].count = (uint32_t)(end - begin);
+        node->index = (uint32_t)begin;
+        node->count = (uint32_t)(end - begin);
         return;
     }
-    uint32_t pair = arena_pair(ar);
-    if (!pair) {
-        ar->nodes[slot].index = 0;
-        ar->nodes[slot].count = 1; /* a placeholder; the build fails */
-        return;
-    }
-    ar->nodes[slot].index = pair;
-    ar->nodes[slot].count = 0;
-    build_rec(ctx, ar, bins, pair, begin, sp.mid, &sp.lb, &sp.lc, level + 1);
-    build_rec(ctx, ar, bins, pair + 1, sp.mid, end, &sp.rb, &sp.rc, level + 1);
+    const size_t l = t->used;
+    t->used += 2;
+    node->index = (uint32_t)(t->base + l - 2); /* global, compacted later */
+    node->count = 0;
+    build_rec(ctx, t, bins, &t->out[l - 2], begin, sp.mid, &sp.lb, &sp.lc, level + 1);
+    build_rec(ctx, t, bins, &t->out[l - 1], sp.mid, end, &sp.rb, &sp.rc, level + 1);
 }
 
-static bool push_task(build_ctx *ctx, uint32_t slot, size_t begin, size_t end, const bbox *nb,
-                      const bbox *cb, unsigned level)
-{
-    if (ctx->task_count == ctx->task_cap) {
-        size_t cap = ctx->task_cap ? 2 * ctx->task_cap : 64;
-        task *t = isect__alloc_array(ctx->alloc, cap, sizeof *t);
-        if (!t)
-            return false;
-        if (ctx->task_count)
-            memcpy(t, ctx->tasks, ctx->task_count * sizeof *t);
-        isect__free(ctx->alloc, ctx->tasks);
-        ctx->tasks = t;
-        ctx->task_cap = cap;
-    }
-    task *t = &ctx->tasks[ctx->task_count++];
-    memset(t, 0, sizeof *t);
-    t->slot = slot;
-    t->begin = begin;
-    t->end = end;
-    t->nb = *nb;
-    t->cb = *cb;
-    t->level = level;
-    return true;
-}
-
-/* The top of the tree, built by the calling thread with parallel binning;
- * subtrees of at most ctx->task_max primitives become tasks. */
-static void build_top(build_ctx *ctx, arena *ar, bin *bins, uint32_t slot, size_t begin, size_t end,
-                      const bbox *nb, const bbox *cb, unsigned level)
-{
-    set_box(&ar->nodes[slot], nb);
-    if (end - begin <= ctx->task_max) {
-        ar->nodes[slot].index = 0;
-        ar->nodes[slot].count = 0;
-        if (!push_task(ctx, slot, begin, end, nb, cb, level))
-            ctx->oom = true;
-        return;
-    }
-    split sp = do_split(ctx, bins, begin, end, nb, cb, level, true);
-    if (sp.leaf) {
-        ar->nodes[slot].index = (uint32_t)begin;
-        ar->nodes[slot].count = (uint32_t)(end - begin);
-        return;
-    }
-    uint32_t pair = arena_pair(ar);
-    if (!pair) {
-        ctx->oom = true;
-        ar->nodes[slot].index = 0;
-        ar->nodes[slot].count = 1;
-        return;
-    }
-    ar->nodes[slot].index = pair;
-    ar->nodes[slot].count = 0;
-    build_top(ctx, ar, bins, pair, begin, sp.mid, &sp.lb, &sp.lc, level + 1);
-    build_top(ctx, ar, bins, pair + 1, sp.mid, end, &sp.rb, &sp.rc, level + 1);
-}
-
-typedef struct task_job {
-    build_ctx *ctx;
-} task_job;
+typedef struct list_job {
+    const build_ctx *ctx;
+    job *jobs;
+} list_job;
 
 /* Tasks allocate nothing (the scene's allocator need not be thread-safe):
- * each arena was sized in the calling thread to the bound of a subtree of m
- * primitives, 2 + 2 (m - 1) slots (at most m leaves, m - 1 interior nodes),
- * and the bins live on the worker's stack (~21 KB). */
+ * each writes into the node range reserved for it in the calling thread,
+ * and its bins live on the worker's stack (~14 KB). */
 static void task_range(void *p, size_t begin, size_t end)
 {
-    build_ctx *ctx = ((task_job *)p)->ctx;
-    bin bins[3 * MAX_BINS];
+    list_job *lj = p;
+    binset bins;
     for (size_t i = begin; i < end; i++) {
-        task *t = &ctx->tasks[i];
-        build_rec(ctx, &t->ar, bins, 0, t->begin, t->end, &t->nb, &t->cb, t->level);
+        job *t = &lj->jobs[i];
+        build_rec(lj->ctx, t, &bins, &t->root, t->begin, t->end, &t->nb, &t->cb, t->level);
     }
 }
 
-/* sort tasks by size, largest first, for the dynamic schedule (insertion
- * sort on a short list is fine; there are at most a few thousand) */
-static void sort_tasks(task *t, size_t n)
+/* a top round with at least as many nodes as threads: each node split by one thread */
+static void round_range(void *p, size_t begin, size_t end)
 {
-    for (size_t i = 1; i < n; i++) {
-        task x = t[i];
-        size_t j = i;
-        while (j > 0 && t[j - 1].end - t[j - 1].begin < x.end - x.begin) {
-            t[j] = t[j - 1];
-            j--;
+    list_job *lj = p;
+    binset bins;
+    for (size_t i = begin; i < end; i++) {
+        job *t = &lj->jobs[i];
+        t->sp = do_split(lj->ctx, &bins, t->begin, t->end, &t->nb, &t->cb, t->level, false);
+    }
+}
+
+static int cmp_task_size(const void *pa, const void *pb)
+{
+    const job *a = pa, *b = pb;
+    size_t na = a->end - a->begin, nb = b->end - b->begin;
+    if (na != nb)
+        return na > nb ? -1 : 1;
+    return a->begin < b->begin ? -1 : (a->begin > b->begin);
+}
+
+/* ------------------------------------------------------------ root box */
+
+typedef struct root_bounds_job {
+    const isect_prim_ref *refs;
+    size_t chunk;
+    bbox *b, *c; /* per chunk */
+} root_bounds_job;
+
+static void root_bounds_range(void *p, size_t begin, size_t end)
+{
+    root_bounds_job *j = p;
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    /* one chunk a call, except on one thread (the whole range at once) */
+    for (size_t cb = begin; cb < end; cb += j->chunk) {
+        const size_t ce = end - cb < j->chunk ? end : cb + j->chunk;
+        v4 lo = pinf, hi = ninf, clo = pinf, chi = ninf;
+        for (size_t i = cb; i < ce; i++) {
+            v4 l = v4_load3(j->refs[i].lo), h = v4_load3(j->refs[i].hi), c = v4_centroid(l, h);
+            lo = v4_min(lo, l);
+            hi = v4_max(hi, h);
+            clo = v4_min(clo, c);
+            chi = v4_max(chi, c);
         }
-        t[j] = x;
+        v4_to_box(lo, hi, &j->b[cb / j->chunk]);
+        v4_to_box(clo, chi, &j->c[cb / j->chunk]);
     }
 }
 
-static void free_ctx(build_ctx *ctx)
+/* the root's box and centroid box, on the threads (at most 64 chunks) */
+static void root_bounds(const isect_prim_ref *refs, size_t count, unsigned threads, bbox *nb, bbox *cb)
 {
-    for (size_t i = 0; i < ctx->task_count; i++)
-        isect__free(ctx->alloc, ctx->tasks[i].ar.nodes);
-    isect__free(ctx->alloc, ctx->tasks);
-    isect__free(ctx->alloc, ctx->par_bins);
+    bbox b[64], c[64];
+    size_t chunk = count / 64 + 1;
+    if (chunk < 16384)
+        chunk = 16384;
+    root_bounds_job j = {refs, chunk, b, c};
+    isect__parallel_for(count, chunk, threads, root_bounds_range, &j);
+    box_empty(nb);
+    box_empty(cb);
+    for (size_t k = 0; k * chunk < count; k++) {
+        box_union(nb, &b[k]);
+        box_union(cb, &c[k]);
+    }
+}
+
+/* ---------------------------------------------------------------- build */
+
+/* index of a new child pair in the top nodes (even), or 0 when out of memory */
+static uint32_t top_pair(const isect_allocator *alloc, isect_bvh_node **nodes, size_t *used, size_t *cap)
+{
+    if (*used + 2 > *cap) {
+        size_t c = 2 * *cap + 64;
+        isect_bvh_node *n = isect__alloc_array(alloc, c, sizeof *n);
+        if (!n)
+            return 0;
+        memcpy(n, *nodes, *used * sizeof *n);
+        isect__free(alloc, *nodes);
+        *nodes = n;
+        *cap = c;
+    }
+    uint32_t i = (uint32_t)*used;
+    *used += 2;
+    return i;
 }
 
 isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
@@ -587,87 +884,170 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
 {
     static const char *fn = "isect_scene_commit";
     const isect_allocator *alloc = &s->alloc;
-    const unsigned max_leaf = bvh->max_leaf;
     build_ctx ctx;
     memset(&ctx, 0, sizeof ctx);
     ctx.alloc = alloc;
     ctx.refs = refs;
-    ctx.max_leaf = max_leaf;
+    ctx.max_leaf = bvh->max_leaf;
     ctx.threads = isect__resolve_threads(options->threads);
     ctx.bins = options->quality == ISECT_BUILD_HIGH ? 128 : 32;
     if (ctx.threads > 1) {
         size_t per = count / (16 * (size_t)ctx.threads);
         ctx.task_max = per > TASK_MIN ? per : TASK_MIN;
-        if (count >= PAR_BIN_MIN)
-            ctx.par_bins = isect__alloc_array(alloc, (size_t)PAR_BIN_CHUNKS * 3 * MAX_BINS, sizeof(bin));
     } else {
         ctx.task_max = count;
     }
 
-    bin *bins = isect__alloc_array(alloc, 3 * MAX_BINS, sizeof *bins);
-    arena top;
-    bool ok = bins && arena_init(&top, alloc, count > ctx.task_max ? 4 * (count / ctx.task_max) + 8 : 2);
-    if (!ok) {
-        isect__free(alloc, bins);
-        isect__free(alloc, refs);
-        isect__free(alloc, bvh);
-        free_ctx(&ctx);
-        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
-    }
-    bbox nb, cb;
-    bounds_of(refs, 0, count, &nb, &cb);
-    build_top(&ctx, &top, bins, 0, 0, count, &nb, &cb, 1);
-    isect__free(alloc, bins);
-    ok = !ctx.oom && !top.oom;
-
-    if (ok) {
-        sort_tasks(ctx.tasks, ctx.task_count);
-        task_job job = {&ctx};
-        for (size_t i = 0; ok && i < ctx.task_count; i++) {
-            task *t = &ctx.tasks[i];
-            ok = arena_init(&t->ar, alloc, 2 * (t->end - t->begin));
+    job_list frontier = {0}, next = {0}, tasks = {0};
+    binset *bins = NULL;
+    isect_bvh_node *top = NULL, *nodes = NULL;
+    isect_bvh_prim *prims = NULL;
+    size_t top_used = 2, top_cap = 64;
+    bool ok = true;
+    if (count > ctx.task_max) {
+        bins = isect__alloc(alloc, sizeof *bins);
+        ok = bins != NULL;
+        if (ok && count >= PAR_BIN_MIN) {
+            ctx.par_bins = isect__alloc_array(alloc, PAR_BIN_CHUNKS, sizeof *ctx.par_bins);
+            ok = ctx.par_bins != NULL;
         }
-        if (ok)
-            isect__parallel_for(ctx.task_count, 1, ctx.threads, task_range, &job);
-        for (size_t i = 0; ok && i < ctx.task_count; i++)
-            ok = !ctx.tasks[i].ar.oom;
+    }
+    if (ok) {
+        top = isect__alloc_array(alloc, top_cap, sizeof *top);
+        ok = top != NULL;
+    }
+    if (ok) {
+        memset(top, 0, 2 * sizeof *top);
+        job root;
+        memset(&root, 0, sizeof root);
+        root.end = count;
+        root.level = 1;
+        root_bounds(refs, count, ctx.threads, &root.nb, &root.cb);
+        ok = list_push(alloc, &frontier, &root);
     }
 
-    /* concatenate: the top nodes, then each task's nodes from its slot 2 on */
-    size_t total = top.used;
-    for (size_t i = 0; ok && i < ctx.task_count; i++)
-        total += ctx.tasks[i].ar.used - 2;
-    isect_bvh_node *nodes = ok ? isect__alloc_array(alloc, total, sizeof *nodes) : NULL;
-    isect_bvh_prim *prims = ok && leaf_copies ? isect__alloc_array(alloc, count, sizeof *prims) : NULL;
-    if (!nodes || (leaf_copies && !prims)) {
+    /* the top, one level a round; subtrees of at most task_max prims become tasks */
+    while (ok && frontier.n) {
+        size_t big = 0;
+        for (size_t i = 0; ok && i < frontier.n; i++) {
+            job *j = &frontier.v[i];
+            set_box(&top[j->slot], &j->nb);
+            if (j->end - j->begin <= ctx.task_max)
+                ok = list_push(alloc, &tasks, j);
+            else
+                frontier.v[big++] = *j;
+        }
+        frontier.n = big;
+        if (!ok || !big)
+            break;
+        if (big < ctx.threads) {
+            for (size_t i = 0; i < big; i++) {
+                job *j = &frontier.v[i];
+                j->sp = do_split(&ctx, bins, j->begin, j->end, &j->nb, &j->cb, j->level, true);
+            }
+        } else {
+            list_job lj = {&ctx, frontier.v};
+            isect__parallel_for(big, 1, ctx.threads, round_range, &lj);
+        }
+        next.n = 0;
+        for (size_t i = 0; ok && i < big; i++) {
+            const job *j = &frontier.v[i];
+            isect_bvh_node *node = &top[j->slot];
+            if (j->sp.leaf) {
+                node->index = (uint32_t)j->begin;
+                node->count = (uint32_t)(j->end - j->begin);
+                continue;
+            }
+            uint32_t pair = top_pair(alloc, &top, &top_used, &top_cap);
+            if (!pair) {
+                ok = false;
+                break;
+            }
+            node = &top[j->slot];
+            node->index = pair;
+            node->count = 0;
+            job c;
+            memset(&c, 0, sizeof c);
+            c.level = j->level + 1;
+            c.slot = pair;
+            c.begin = j->begin;
+            c.end = j->sp.mid;
+            c.nb = j->sp.lb;
+            c.cb = j->sp.lc;
+            ok = list_push(alloc, &next, &c);
+            c.slot = pair + 1;
+            c.begin = j->sp.mid;
+            c.end = j->end;
+            c.nb = j->sp.rb;
+            c.cb = j->sp.rc;
+            ok = ok && list_push(alloc, &next, &c);
+        }
+        job_list t = frontier;
+        frontier = next;
+        next = t;
+    }
+    isect__free(alloc, bins);
+    isect__free(alloc, ctx.par_bins);
+    isect__free(alloc, frontier.v);
+    isect__free(alloc, next.v);
+
+    /* one node array: the top nodes, then each task's reserved range of
+     * 2 m - 2 slots (its pairs; at most m - 1 interior nodes), largest first */
+    size_t total = top_used;
+    if (ok) {
+        qsort(tasks.v, tasks.n, sizeof *tasks.v, cmp_task_size);
+        for (size_t i = 0; i < tasks.n; i++) {
+            job *t = &tasks.v[i];
+            t->base = total;
+            t->used = 2;
+            t->cap = 2 * (t->end - t->begin);
+            total += t->cap - 2;
+        }
+        nodes = isect__alloc_array(alloc, total, sizeof *nodes);
+        prims = leaf_copies ? isect__alloc_array(alloc, count, sizeof *prims) : NULL;
+        ok = nodes && (!leaf_copies || prims);
+    }
+    if (ok) {
+        for (size_t i = 0; i < tasks.n; i++)
+            tasks.v[i].out = nodes + tasks.v[i].base;
+        list_job lj = {&ctx, tasks.v};
+        isect__parallel_for(tasks.n, 1, ctx.threads, task_range, &lj);
+        for (size_t i = 0; i < tasks.n; i++)
+            ok &= !tasks.v[i].overflow;
+    }
+    if (!ok) {
         isect__free(alloc, nodes);
         isect__free(alloc, prims);
-        isect__free(alloc, top.nodes);
+        isect__free(alloc, top);
+        isect__free(alloc, tasks.v);
         isect__free(alloc, refs);
         isect__free(alloc, bvh);
-        free_ctx(&ctx);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
     }
-    memcpy(nodes, top.nodes, top.used * sizeof *nodes);
-    size_t pos = top.used;
-    for (size_t i = 0; i < ctx.task_count; i++) {
-        const task *t = &ctx.tasks[i];
-        /* local index l >= 2 goes to pos + l - 2 */
-        const uint32_t shift = (uint32_t)(pos - 2);
-        for (size_t l = 2; l < t->ar.used; l++) {
-            isect_bvh_node n = t->ar.nodes[l];
-            if (!n.count)
-                n.index += shift;
-            nodes[pos + l - 2] = n;
-        }
-        isect_bvh_node root = t->ar.nodes[0];
+
+    /* compact: each task's used slots move down behind the previous ones
+     * (dst <= src, so an ascending copy is safe), their child indices with them */
+    memcpy(nodes, top, top_used * sizeof *nodes);
+    isect__free(alloc, top);
+    size_t pos = top_used;
+    for (size_t i = 0; i < tasks.n; i++) {
+        const job *t = &tasks.v[i];
+        const size_t delta = t->base - pos, m = t->used - 2;
+        isect_bvh_node root = t->root;
         if (!root.count)
-            root.index += shift;
+            root.index -= (uint32_t)delta;
         nodes[t->slot] = root;
-        pos += t->ar.used - 2;
+        if (delta) {
+            for (size_t l = 0; l < m; l++) {
+                isect_bvh_node nd = nodes[t->base + l];
+                if (!nd.count)
+                    nd.index -= (uint32_t)delta;
+                nodes[pos + l] = nd;
+            }
+        }
+        pos += m;
     }
-    isect__free(alloc, top.nodes);
-    free_ctx(&ctx);
-    isect__bvh_finish(s, bvh, refs, count, nodes, total, prims, isect__resolve_threads(options->threads));
+    isect__free(alloc, tasks.v);
+    isect__bvh_finish(s, bvh, refs, count, nodes, pos, prims, ctx.threads);
     return ISECT_OK;
 }
