@@ -3,26 +3,46 @@
  */
 #include "bvh_build.h"
 
+#include <stdlib.h>
 
 /*
  * The FAST quality: a linear BVH (Lauterbach et al. 2009, "Fast BVH
  * Construction on GPUs"; Karras 2012 for the radix-tree view).  The
  * centroids are quantised to a 1024^3 grid of the centroid bounds and
- * ordered along the Morton curve (30-bit codes, LSD radix sort); a node of
- * the sorted range [begin, end) splits where the highest bit in which its
- * first and last codes differ changes (a binary search), or in the middle
- * when the codes are equal.  No SAH: the tree is a little worse to
- * traverse, and much quicker to build, for per-frame rebuilds.  Depth is
- * at most 30 bit splits plus log2(n) middle splits, within the 64 levels
- * of ISECT_BVH_MAX_DEPTH.
+ * ordered along the Morton curve (30-bit codes); a node of the sorted range
+ * [begin, end) splits where the highest bit in which its first and last
+ * codes differ changes (a binary search), or in the middle when the codes
+ * are equal.  No SAH: the tree is a little worse to traverse, and much
+ * quicker to build, for per-frame rebuilds.  Depth is at most 30 bit splits
+ * plus log2(n) middle splits, within the 64 levels of ISECT_BVH_MAX_DEPTH.
+ *
+ * Every step runs on the threads, and the result does not depend on how
+ * many there are:
+ *   - the centroid bounds, then the codes with a histogram of their top 10
+ *     bits, per chunk of references (a fixed chunking, whatever the thread
+ *     count);
+ *   - a stable scatter by those top bits (per-chunk offsets), then each of
+ *     the 1024 buckets sorted on its own by the low 20 bits (two stable LSD
+ *     passes of 10 bits; insertion sort for a short bucket): the order of a
+ *     stable sort of the whole array by code;
+ *   - the top of the tree split by the calling thread down to ranges of at
+ *     most task_max references, which are independent tasks, each writing
+ *     into its own reserved range of the node array (compacted after), as
+ *     in bvh_sah.c; the top nodes' boxes are then unions of their children's.
  */
-typedef struct morton_ctx {
-    const isect_prim_ref *refs; /* sorted by code */
-    const uint32_t *codes;
-    isect_bvh_node *nodes;
-    size_t used;
-    unsigned max_leaf;
-} morton_ctx;
+
+#define TOP_BITS 10
+#define BUCKETS (1u << TOP_BITS)
+#define LOW_BITS 20
+/* references per chunk of the parallel passes (at most MAX_CHUNKS chunks) */
+#define CHUNK_MIN ((size_t)16384)
+#define MAX_CHUNKS 64
+/* buckets this short are insertion-sorted */
+#define SHORT_BUCKET 64
+/* subtrees at most this big (and the whole tree when single-threaded) are one task */
+#define TASK_MIN ((size_t)4096)
+/* top[slot].count of a subtree task's root, until the tasks have run */
+#define TASK_MARK UINT32_MAX
 
 static uint32_t spread_bits10(uint32_t x)
 {
@@ -34,103 +54,327 @@ static uint32_t spread_bits10(uint32_t x)
     return x;
 }
 
-/* Build the subtree of [begin, end) into node slot `slot`; returns its box. */
-static bbox morton_node(morton_ctx *m, uint32_t slot, size_t begin, size_t end)
+/* ------------------------------------------------------------- sorting */
+
+typedef struct sort_ctx {
+    isect_prim_ref *refs, *tmp_refs;
+    uint32_t *codes, *tmp_codes;
+    size_t n, chunk, chunks;
+    bbox *cbox;          /* per chunk: centroid bounds */
+    float lo[3], scale[3];
+    size_t *hist;        /* per chunk: BUCKETS counts, then offsets */
+    size_t bucket_start[BUCKETS + 1];
+} sort_ctx;
+
+static void chunk_range(const sort_ctx *c, size_t k, size_t *b, size_t *e)
 {
-    isect_bvh_node *node = &m->nodes[slot];
+    *b = k * c->chunk;
+    *e = c->n - *b < c->chunk ? c->n : *b + c->chunk;
+}
+
+static void centroid_bounds_range(void *p, size_t first, size_t last)
+{
+    sort_ctx *c = p;
+    for (size_t k = first; k < last; k++) {
+        size_t b, e;
+        chunk_range(c, k, &b, &e);
+        bbox cb;
+        box_empty(&cb);
+        for (size_t i = b; i < e; i++) {
+            float ce[3];
+            ref_centroid(&c->refs[i], ce);
+            box_grow(&cb, ce, ce);
+        }
+        c->cbox[k] = cb;
+    }
+}
+
+static void codes_range(void *p, size_t first, size_t last)
+{
+    sort_ctx *c = p;
+    for (size_t k = first; k < last; k++) {
+        size_t b, e;
+        chunk_range(c, k, &b, &e);
+        size_t *h = c->hist + k * BUCKETS;
+        memset(h, 0, BUCKETS * sizeof *h);
+        for (size_t i = b; i < e; i++) {
+            float ce[3];
+            ref_centroid(&c->refs[i], ce);
+            uint32_t q[3];
+            for (int a = 0; a < 3; a++) {
+                float f = (ce[a] - c->lo[a]) * c->scale[a];
+                q[a] = f > 0.0f ? (f < 1023.0f ? (uint32_t)f : 1023u) : 0u; /* NaN -> 0 */
+            }
+            uint32_t code = (spread_bits10(q[0]) << 2) | (spread_bits10(q[1]) << 1) | spread_bits10(q[2]);
+            c->codes[i] = code;
+            h[code >> LOW_BITS]++;
+        }
+    }
+}
+
+static void scatter_range(void *p, size_t first, size_t last)
+{
+    sort_ctx *c = p;
+    for (size_t k = first; k < last; k++) {
+        size_t b, e;
+        chunk_range(c, k, &b, &e);
+        size_t *off = c->hist + k * BUCKETS;
+        for (size_t i = b; i < e; i++) {
+            size_t at = off[c->codes[i] >> LOW_BITS]++;
+            c->tmp_codes[at] = c->codes[i];
+            c->tmp_refs[at] = c->refs[i];
+        }
+    }
+}
+
+/* one stable counting pass on 10 bits at `shift`, [b, e) of src into dst */
+static void lsd_pass(const uint32_t *src_c, const isect_prim_ref *src_r, uint32_t *dst_c, isect_prim_ref *dst_r,
+                     size_t b, size_t e, int shift)
+{
+    uint32_t count[1024];
+    memset(count, 0, sizeof count);
+    for (size_t i = b; i < e; i++)
+        count[(src_c[i] >> shift) & 0x3FF]++;
+    uint32_t sum = 0;
+    for (int k = 0; k < 1024; k++) {
+        uint32_t t = count[k];
+        count[k] = sum;
+        sum += t;
+    }
+    for (size_t i = b; i < e; i++) {
+        size_t at = b + count[(src_c[i] >> shift) & 0x3FF]++;
+        dst_c[at] = src_c[i];
+        dst_r[at] = src_r[i];
+    }
+}
+
+/* sort each bucket (in tmp_*) by its low bits, stably; the result stays in tmp_* */
+static void bucket_range(void *p, size_t first, size_t last)
+{
+    sort_ctx *c = p;
+    for (size_t k = first; k < last; k++) {
+        const size_t b = c->bucket_start[k], e = c->bucket_start[k + 1];
+        if (e - b <= 1)
+            continue;
+        if (e - b <= SHORT_BUCKET) {
+            for (size_t i = b + 1; i < e; i++) {
+                uint32_t code = c->tmp_codes[i];
+                isect_prim_ref r = c->tmp_refs[i];
+                size_t j = i;
+                while (j > b && c->tmp_codes[j - 1] > code) {
+                    c->tmp_codes[j] = c->tmp_codes[j - 1];
+                    c->tmp_refs[j] = c->tmp_refs[j - 1];
+                    j--;
+                }
+                c->tmp_codes[j] = code;
+                c->tmp_refs[j] = r;
+            }
+            continue;
+        }
+        /* bits 0-9 into the main arrays' range, bits 10-19 back */
+        lsd_pass(c->tmp_codes, c->tmp_refs, c->codes, c->refs, b, e, 0);
+        lsd_pass(c->codes, c->refs, c->tmp_codes, c->tmp_refs, b, e, 10);
+    }
+}
+
+/* Sort the references by Morton code: afterwards c->tmp_refs and
+ * c->tmp_codes hold them in order (c->refs, c->codes are scratch). */
+static void morton_sort(sort_ctx *c, unsigned threads)
+{
+    isect__parallel_for(c->chunks, 1, threads, centroid_bounds_range, c);
+    bbox cb;
+    box_empty(&cb);
+    for (size_t k = 0; k < c->chunks; k++)
+        box_union(&cb, &c->cbox[k]);
+    for (int a = 0; a < 3; a++) {
+        float ext = cb.hi[a] - cb.lo[a];
+        c->lo[a] = cb.lo[a];
+        c->scale[a] = ext > 0.0f ? (float)(1023.0 / (double)ext) : 0.0f;
+    }
+    isect__parallel_for(c->chunks, 1, threads, codes_range, c);
+    /* per chunk offsets of each bucket: bucket-major, chunk order within */
+    size_t sum = 0;
+    for (unsigned bk = 0; bk < BUCKETS; bk++) {
+        c->bucket_start[bk] = sum;
+        for (size_t k = 0; k < c->chunks; k++) {
+            size_t *h = &c->hist[k * BUCKETS + bk];
+            size_t t = *h;
+            *h = sum;
+            sum += t;
+        }
+    }
+    c->bucket_start[BUCKETS] = sum;
+    isect__parallel_for(c->chunks, 1, threads, scatter_range, c);
+    isect__parallel_for(BUCKETS, 1, threads, bucket_range, c);
+}
+
+/* ---------------------------------------------------------------- tree */
+
+/* the split of the sorted range [begin, end), end - begin >= 2 */
+static size_t morton_mid(const uint32_t *codes, size_t begin, size_t end)
+{
+    uint32_t first = codes[begin], last = codes[end - 1];
+    if (first == last)
+        return begin + (end - begin) / 2;
+    /* the first index whose code has the highest differing bit set */
+    uint32_t bit = 1u << (31 - __builtin_clz(first ^ last));
+    size_t lo = begin, hi = end - 1; /* codes[lo] lacks the bit, codes[hi] has it */
+    while (hi - lo > 1) {
+        size_t md = lo + (hi - lo) / 2;
+        if (codes[md] & bit)
+            hi = md;
+        else
+            lo = md;
+    }
+    return hi;
+}
+
+typedef struct mtask {
+    uint32_t slot; /* its root's slot in the top nodes */
+    size_t begin, end;
+    isect_bvh_node root;
+    isect_bvh_node *out; /* its child pairs, out[l - 2] for local slot l */
+    size_t base;         /* global index of out[0] */
+    size_t used;         /* local slots used (from 2) */
+} mtask;
+
+typedef struct tree_ctx {
+    const isect_prim_ref *refs;
+    const uint32_t *codes;
+    unsigned max_leaf;
+    size_t task_max;
+    mtask *tasks;
+    size_t task_count, task_cap;
+    isect_bvh_node *top;
+    size_t top_used, top_cap;
+    const isect_allocator *alloc;
+    bool oom;
+} tree_ctx;
+
+/* Build the subtree of [begin, end) of task t into *node; returns its box. */
+static bbox morton_node(const tree_ctx *m, mtask *t, isect_bvh_node *node, size_t begin, size_t end)
+{
     bbox b;
     if (end - begin <= m->max_leaf) {
-        bbox c;
-        bounds_of(m->refs, begin, end, &b, &c);
-        node = &m->nodes[slot];
+        box_empty(&b);
+        for (size_t i = begin; i < end; i++)
+            box_grow(&b, m->refs[i].lo, m->refs[i].hi);
         set_box(node, &b);
         node->index = (uint32_t)begin;
         node->count = (uint32_t)(end - begin);
         return b;
     }
-    uint32_t first = m->codes[begin], last = m->codes[end - 1];
-    size_t mid;
-    if (first == last) {
-        mid = begin + (end - begin) / 2;
-    } else {
-        /* the first index whose code has the highest differing bit set */
-        uint32_t bit = 1u << (31 - __builtin_clz(first ^ last));
-        size_t lo = begin, hi = end - 1; /* codes[lo] lacks the bit, codes[hi] has it */
-        while (hi - lo > 1) {
-            size_t md = lo + (hi - lo) / 2;
-            if (m->codes[md] & bit)
-                hi = md;
-            else
-                lo = md;
-        }
-        mid = hi;
-    }
-    uint32_t kids = (uint32_t)m->used;
-    m->used += 2;
-    bbox l = morton_node(m, kids, begin, mid);
-    bbox r = morton_node(m, kids + 1, mid, end);
-    b = l;
-    box_union(&b, &r);
-    node = &m->nodes[slot];
-    set_box(node, &b);
-    node->index = kids;
+    size_t mid = morton_mid(m->codes, begin, end);
+    /* both sides non-empty: at most end - begin - 1 interior nodes, within the reservation */
+    const size_t l = t->used;
+    t->used += 2;
+    node->index = (uint32_t)(t->base + l - 2); /* global, compacted later */
     node->count = 0;
+    b = morton_node(m, t, &t->out[l - 2], begin, mid);
+    bbox r = morton_node(m, t, &t->out[l - 1], mid, end);
+    box_union(&b, &r);
+    set_box(node, &b);
     return b;
 }
 
-/* Sort refs[0..n) by their Morton codes (stable LSD radix sort, 3 passes
- * of 10 bits); codes receives the sorted codes.  false on out of memory. */
-static bool morton_sort(const isect_allocator *alloc, isect_prim_ref *refs, size_t n, uint32_t *codes)
+typedef struct task_job {
+    const tree_ctx *m;
+} task_job;
+
+static void task_range(void *p, size_t first, size_t last)
 {
-    bbox nb, cb;
-    bounds_of(refs, 0, n, &nb, &cb);
-    float scale[3];
-    for (int a = 0; a < 3; a++) {
-        float ext = cb.hi[a] - cb.lo[a];
-        scale[a] = ext > 0.0f ? (float)(1023.0 / (double)ext) : 0.0f;
+    const tree_ctx *m = ((task_job *)p)->m;
+    for (size_t i = first; i < last; i++) {
+        mtask *t = &m->tasks[i];
+        morton_node(m, t, &t->root, t->begin, t->end);
     }
-    uint32_t *tmp_codes = isect__alloc_array(alloc, n, sizeof *tmp_codes);
-    isect_prim_ref *tmp_refs = isect__alloc_array(alloc, n, sizeof *tmp_refs);
-    if (!tmp_codes || !tmp_refs) {
-        isect__free(alloc, tmp_codes);
-        isect__free(alloc, tmp_refs);
-        return false;
+}
+
+/* index of a new child pair in the top nodes (even), or 0 when out of memory */
+static uint32_t top_pair(tree_ctx *m)
+{
+    if (m->top_used + 2 > m->top_cap) {
+        size_t cap = 2 * m->top_cap + 64;
+        isect_bvh_node *n = isect__alloc_array(m->alloc, cap, sizeof *n);
+        if (!n)
+            return 0;
+        memcpy(n, m->top, m->top_used * sizeof *n);
+        isect__free(m->alloc, m->top);
+        m->top = n;
+        m->top_cap = cap;
     }
-    for (size_t i = 0; i < n; i++) {
-        float c[3];
-        ref_centroid(&refs[i], c);
-        uint32_t q[3];
-        for (int a = 0; a < 3; a++) {
-            float f = (c[a] - cb.lo[a]) * scale[a];
-            q[a] = f > 0.0f ? (f < 1023.0f ? (uint32_t)f : 1023u) : 0u; /* NaN -> 0 */
+    uint32_t i = (uint32_t)m->top_used;
+    m->top_used += 2;
+    return i;
+}
+
+/* The top of the tree, split by the calling thread: ranges of at most
+ * task_max references become tasks. */
+static void morton_top(tree_ctx *m, uint32_t slot, size_t begin, size_t end)
+{
+    if (m->oom)
+        return;
+    if (end - begin <= m->task_max) {
+        if (m->task_count == m->task_cap) {
+            size_t cap = m->task_cap ? 2 * m->task_cap : 64;
+            mtask *t = isect__alloc_array(m->alloc, cap, sizeof *t);
+            if (!t) {
+                m->oom = true;
+                return;
+            }
+            if (m->task_count)
+                memcpy(t, m->tasks, m->task_count * sizeof *t);
+            isect__free(m->alloc, m->tasks);
+            m->tasks = t;
+            m->task_cap = cap;
         }
-        codes[i] = (spread_bits10(q[0]) << 2) | (spread_bits10(q[1]) << 1) | spread_bits10(q[2]);
+        mtask *t = &m->tasks[m->task_count++];
+        memset(t, 0, sizeof *t);
+        t->slot = slot;
+        t->begin = begin;
+        t->end = end;
+        m->top[slot].count = TASK_MARK;
+        return;
     }
-    uint32_t *src_c = codes, *dst_c = tmp_codes;
-    isect_prim_ref *src_r = refs, *dst_r = tmp_refs;
-    for (int pass = 0; pass < 3; pass++) {
-        const int shift = 10 * pass;
-        size_t count[1025] = {0};
-        for (size_t i = 0; i < n; i++)
-            count[((src_c[i] >> shift) & 0x3FF) + 1]++;
-        for (int k = 0; k < 1024; k++)
-            count[k + 1] += count[k];
-        for (size_t i = 0; i < n; i++) {
-            size_t at = count[(src_c[i] >> shift) & 0x3FF]++;
-            dst_c[at] = src_c[i];
-            dst_r[at] = src_r[i];
-        }
-        uint32_t *tc = src_c;
-        src_c = dst_c, dst_c = tc;
-        isect_prim_ref *tr = src_r;
-        src_r = dst_r, dst_r = tr;
+    size_t mid = morton_mid(m->codes, begin, end);
+    uint32_t pair = top_pair(m);
+    if (!pair) {
+        m->oom = true;
+        return;
     }
-    /* three passes: the sorted data ended in the temporary arrays */
-    memcpy(codes, src_c, n * sizeof *codes);
-    memcpy(refs, src_r, n * sizeof *refs);
-    isect__free(alloc, tmp_codes);
-    isect__free(alloc, tmp_refs);
-    return true;
+    m->top[slot].index = pair;
+    m->top[slot].count = 0;
+    morton_top(m, pair, begin, mid);
+    morton_top(m, pair + 1, mid, end);
+}
+
+/* boxes of the top nodes from their children's (a task root: top[slot]
+ * .index is its task's position) */
+static bbox top_box(tree_ctx *m, uint32_t slot)
+{
+    isect_bvh_node *n = &m->top[slot];
+    bbox b;
+    if (n->count == TASK_MARK) {
+        const isect_bvh_node *r = &m->tasks[n->index].root;
+        memcpy(b.lo, r->lo, sizeof b.lo);
+        memcpy(b.hi, r->hi, sizeof b.hi);
+        return b;
+    }
+    const uint32_t l = n->index;
+    b = top_box(m, l);
+    bbox r = top_box(m, l + 1);
+    box_union(&b, &r);
+    set_box(&m->top[slot], &b);
+    return b;
+}
+
+static int cmp_task_size(const void *pa, const void *pb)
+{
+    const mtask *a = pa, *b = pb;
+    size_t na = a->end - a->begin, nb = b->end - b->begin;
+    if (na != nb)
+        return na > nb ? -1 : 1;
+    return a->begin < b->begin ? -1 : (a->begin > b->begin);
 }
 
 isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
@@ -138,22 +382,127 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
 {
     static const char *fn = "isect_scene_commit";
     const isect_allocator *alloc = &s->alloc;
-    uint32_t *codes = isect__alloc_array(alloc, count, sizeof *codes);
-    /* a binary tree with at most one leaf per primitive: < 2 count nodes, plus root and padding */
-    isect_bvh_node *nodes = isect__alloc_array(alloc, 2 * count + 2, sizeof *nodes);
-    isect_bvh_prim *prims = leaf_copies ? isect__alloc_array(alloc, count, sizeof *prims) : NULL;
-    if (!codes || !nodes || (leaf_copies && !prims) || !morton_sort(alloc, refs, count, codes)) {
-        isect__free(alloc, codes);
+    sort_ctx *c = isect__alloc(alloc, sizeof *c);
+    tree_ctx m;
+    memset(&m, 0, sizeof m);
+    isect_bvh_node *nodes = NULL;
+    isect_bvh_prim *prims = NULL;
+    bool ok = c != NULL;
+    if (ok) {
+        memset(c, 0, sizeof *c);
+        c->refs = refs;
+        c->n = count;
+        c->chunk = count / MAX_CHUNKS + 1;
+        if (c->chunk < CHUNK_MIN)
+            c->chunk = CHUNK_MIN;
+        c->chunks = (count + c->chunk - 1) / c->chunk;
+        c->codes = isect__alloc_array(alloc, count, sizeof *c->codes);
+        c->tmp_codes = isect__alloc_array(alloc, count, sizeof *c->tmp_codes);
+        c->tmp_refs = isect__alloc_array(alloc, count, sizeof *c->tmp_refs);
+        c->cbox = isect__alloc_array(alloc, c->chunks, sizeof *c->cbox);
+        c->hist = isect__alloc_array(alloc, c->chunks * BUCKETS, sizeof *c->hist);
+        ok = c->codes && c->tmp_codes && c->tmp_refs && c->cbox && c->hist;
+    }
+    if (ok) {
+        morton_sort(c, threads);
+        /* the sorted references and codes are in the tmp arrays */
+        isect__free(alloc, c->refs);
+        isect__free(alloc, c->codes);
+        refs = c->tmp_refs;
+        c->refs = NULL;
+        c->codes = NULL;
+        c->tmp_refs = NULL;
+
+        m.refs = refs;
+        m.codes = c->tmp_codes;
+        m.max_leaf = bvh->max_leaf;
+        m.alloc = alloc;
+        if (threads > 1) {
+            size_t per = count / (16 * (size_t)threads);
+            m.task_max = per > TASK_MIN ? per : TASK_MIN;
+        } else {
+            m.task_max = count;
+        }
+        m.top_cap = 64;
+        m.top_used = 2;
+        m.top = isect__alloc_array(alloc, m.top_cap, sizeof *m.top);
+        ok = m.top != NULL;
+    }
+    if (ok) {
+        memset(m.top, 0, 2 * sizeof *m.top);
+        morton_top(&m, 0, 0, count);
+        ok = !m.oom;
+    }
+    size_t total = m.top_used;
+    if (ok) {
+        /* each task's reserved range: 2 m - 2 slots, its pairs */
+        qsort(m.tasks, m.task_count, sizeof *m.tasks, cmp_task_size);
+        for (size_t i = 0; i < m.task_count; i++) {
+            mtask *t = &m.tasks[i];
+            m.top[t->slot].index = (uint32_t)i;
+            t->base = total;
+            t->used = 2;
+            total += 2 * (t->end - t->begin) - 2;
+        }
+        nodes = isect__alloc_array(alloc, total, sizeof *nodes);
+        prims = leaf_copies ? isect__alloc_array(alloc, count, sizeof *prims) : NULL;
+        ok = nodes && (!leaf_copies || prims);
+    }
+    if (!ok) {
+        if (c) {
+            isect__free(alloc, c->codes);
+            isect__free(alloc, c->tmp_codes);
+            isect__free(alloc, c->tmp_refs);
+            isect__free(alloc, c->refs); /* the caller's refs, unless already swapped */
+            isect__free(alloc, c->cbox);
+            isect__free(alloc, c->hist);
+            if (c->refs != refs)
+                isect__free(alloc, refs);
+        } else {
+            isect__free(alloc, refs);
+        }
+        isect__free(alloc, c);
+        isect__free(alloc, m.top);
+        isect__free(alloc, m.tasks);
         isect__free(alloc, nodes);
         isect__free(alloc, prims);
-        isect__free(alloc, refs);
         isect__free(alloc, bvh);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
     }
+    for (size_t i = 0; i < m.task_count; i++)
+        m.tasks[i].out = nodes + m.tasks[i].base;
+    task_job tj = {&m};
+    isect__parallel_for(m.task_count, 1, threads, task_range, &tj);
+    top_box(&m, 0);
+
+    /* compact, as in bvh_sah.c: the top nodes, then each task's used slots
+     * moved down behind the previous ones (dst <= src), indices with them */
+    memcpy(nodes, m.top, m.top_used * sizeof *nodes);
     memset(&nodes[1], 0, sizeof nodes[1]);
-    morton_ctx m = {refs, codes, nodes, 2, bvh->max_leaf};
-    morton_node(&m, 0, 0, count);
-    isect__free(alloc, codes);
-    isect__bvh_finish(s, bvh, refs, count, nodes, m.used, prims, threads);
+    size_t pos = m.top_used;
+    for (size_t i = 0; i < m.task_count; i++) {
+        const mtask *t = &m.tasks[i];
+        const size_t delta = t->base - pos, used = t->used - 2;
+        isect_bvh_node root = t->root;
+        if (!root.count)
+            root.index -= (uint32_t)delta;
+        nodes[t->slot] = root;
+        if (delta) {
+            for (size_t l = 0; l < used; l++) {
+                isect_bvh_node nd = nodes[t->base + l];
+                if (!nd.count)
+                    nd.index -= (uint32_t)delta;
+                nodes[pos + l] = nd;
+            }
+        }
+        pos += used;
+    }
+    isect__free(alloc, c->tmp_codes);
+    isect__free(alloc, c->cbox);
+    isect__free(alloc, c->hist);
+    isect__free(alloc, c);
+    isect__free(alloc, m.top);
+    isect__free(alloc, m.tasks);
+    isect__bvh_finish(s, bvh, refs, count, nodes, pos, prims, threads);
     return ISECT_OK;
 }
