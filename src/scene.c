@@ -146,24 +146,6 @@ void isect_build_options_init(isect_build_options *o)
 
 /* ----------------------------------------------------------- commit */
 
-typedef struct bounds_job {
-    const isect_geometry *g;
-    isect_prim_ref *refs; /* indexed by the scene-wide primitive index */
-} bounds_job;
-
-static void bounds_range(void *ctx, size_t begin, size_t end)
-{
-    bounds_job *job = ctx;
-    const isect_geometry *g = job->g;
-    for (size_t i = begin; i < end; i++) {
-        isect_prim_ref *r = &job->refs[g->prim_offset + i];
-        bool ok = isect__prim_bounds(g, (uint32_t)i, r->lo, r->hi);
-        g->valid[i] = ok;
-        r->geom_id = ok ? g->id : ISECT_INVALID_ID;
-        r->prim_id = (uint32_t)i;
-    }
-}
-
 static double now_seconds(void)
 {
     struct timespec ts;
@@ -190,20 +172,63 @@ static void free_valid(isect_scene *s)
  * coordinate; the BVH's relative slab margin covers the ray origin's share
  * of the error.  The scene's reported bounds stay exact.
  */
-static void pad_triangle_refs(const isect_scene *s, isect_prim_ref *refs, size_t n)
+static inline void pad_triangle_ref(isect_prim_ref *r)
 {
-    for (size_t i = 0; i < n; i++) {
-        isect_prim_ref *r = &refs[i];
-        if (s->geoms[r->geom_id].kind != ISECT_GEOM_TRIANGLES)
-            continue;
-        float m = 0.0f;
-        for (int k = 0; k < 3; k++)
-            m = isect__maxf(m, isect__maxf(fabsf(r->lo[k]), fabsf(r->hi[k])));
-        const float pad = m * 0x1p-21f;
-        for (int k = 0; k < 3; k++) {
-            r->lo[k] = isect__maxf(r->lo[k] - pad, -FLT_MAX);
-            r->hi[k] = isect__minf(r->hi[k] + pad, FLT_MAX);
+    float m = 0.0f;
+    for (int k = 0; k < 3; k++)
+        m = isect__maxf(m, isect__maxf(fabsf(r->lo[k]), fabsf(r->hi[k])));
+    const float pad = m * 0x1p-21f;
+    for (int k = 0; k < 3; k++) {
+        r->lo[k] = isect__maxf(r->lo[k] - pad, -FLT_MAX);
+        r->hi[k] = isect__minf(r->hi[k] + pad, FLT_MAX);
+    }
+}
+
+/* The references of one geometry, in chunks on the threads: each
+ * primitive's bounds and validity, the exact bounds and the invalid count
+ * of each chunk (for the scene statistics), and the BVH padding of the
+ * triangles' boxes (pad: building a BVH). */
+#define BOUNDS_CHUNKS 64
+
+typedef struct bounds_job {
+    const isect_geometry *g;
+    isect_prim_ref *refs; /* indexed by the scene-wide primitive index */
+    size_t chunk;
+    bool pad;
+    float lo[BOUNDS_CHUNKS][3], hi[BOUNDS_CHUNKS][3];
+    size_t invalid[BOUNDS_CHUNKS];
+} bounds_job;
+
+static void bounds_range(void *ctx, size_t first, size_t last)
+{
+    bounds_job *job = ctx;
+    const isect_geometry *g = job->g;
+    const bool pad = job->pad && g->kind == ISECT_GEOM_TRIANGLES;
+    for (size_t c = first; c < last; c++) {
+        const size_t begin = c * job->chunk;
+        const size_t end = g->prim_count - begin < job->chunk ? g->prim_count : begin + job->chunk;
+        float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+        size_t invalid = 0;
+        for (size_t i = begin; i < end; i++) {
+            isect_prim_ref *r = &job->refs[g->prim_offset + i];
+            bool ok = isect__prim_bounds(g, (uint32_t)i, r->lo, r->hi);
+            g->valid[i] = ok;
+            r->geom_id = ok ? g->id : ISECT_INVALID_ID;
+            r->prim_id = (uint32_t)i;
+            if (!ok) {
+                invalid++;
+                continue;
+            }
+            for (int k = 0; k < 3; k++) {
+                lo[k] = isect__minf(lo[k], r->lo[k]);
+                hi[k] = isect__maxf(hi[k], r->hi[k]);
+            }
+            if (pad)
+                pad_triangle_ref(r);
         }
+        memcpy(job->lo[c], lo, sizeof lo);
+        memcpy(job->hi[c], hi, sizeof hi);
+        job->invalid[c] = invalid;
     }
 }
 
@@ -251,27 +276,42 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
         }
     }
     unsigned threads = isect__resolve_threads(o.threads);
-    for (uint32_t gi = 0; gi < s->geom_count; gi++) {
-        bounds_job job = {&s->geoms[gi], refs};
-        isect__parallel_for(s->geoms[gi].prim_count, 4096, threads, bounds_range, &job);
-    }
-
-    /* keep the valid primitives, in scene order */
-    size_t n = 0;
     isect_scene_stats *st = &s->stats;
     memset(st, 0, sizeof *st);
     for (int i = 0; i < 3; i++) {
         st->bounds_lower[i] = INFINITY;
         st->bounds_upper[i] = -INFINITY;
     }
-    for (size_t i = 0; i < s->prim_count; i++) {
-        if (refs[i].geom_id == ISECT_INVALID_ID)
+    size_t invalid = 0;
+    bounds_job job_storage, *job = &job_storage; /* ~1.3 KB */
+    for (uint32_t gi = 0; gi < s->geom_count; gi++) {
+        const isect_geometry *g = &s->geoms[gi];
+        if (!g->prim_count)
             continue;
-        for (int k = 0; k < 3; k++) {
-            st->bounds_lower[k] = isect__minf(st->bounds_lower[k], refs[i].lo[k]);
-            st->bounds_upper[k] = isect__maxf(st->bounds_upper[k], refs[i].hi[k]);
+        job->g = g;
+        job->refs = refs;
+        job->pad = o.accel == ISECT_ACCEL_BVH;
+        job->chunk = g->prim_count / BOUNDS_CHUNKS + 1;
+        if (job->chunk < 4096)
+            job->chunk = 4096;
+        const size_t chunks = (g->prim_count + job->chunk - 1) / job->chunk;
+        isect__parallel_for(chunks, 1, threads, bounds_range, job);
+        for (size_t c = 0; c < chunks; c++) {
+            for (int k = 0; k < 3; k++) {
+                st->bounds_lower[k] = isect__minf(st->bounds_lower[k], job->lo[c][k]);
+                st->bounds_upper[k] = isect__maxf(st->bounds_upper[k], job->hi[c][k]);
+            }
+            invalid += job->invalid[c];
         }
-        refs[n++] = refs[i];
+    }
+
+    /* keep the valid primitives, in scene order (in place) */
+    size_t n = s->prim_count;
+    if (invalid) {
+        n = 0;
+        for (size_t i = 0; i < s->prim_count; i++)
+            if (refs[i].geom_id != ISECT_INVALID_ID)
+                refs[n++] = refs[i];
     }
     st->geometry_count = s->geom_count;
     st->primitive_count = s->prim_count;
@@ -279,7 +319,6 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
     st->accel = o.accel;
 
     if (o.accel == ISECT_ACCEL_BVH) {
-        pad_triangle_refs(s, refs, n);
         double t0 = now_seconds();
         const bool binary = keep_binary_tree();
         isect_status bs = isect__bvh_build(s, refs, n, &o, binary);
