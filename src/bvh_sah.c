@@ -550,20 +550,27 @@ static size_t partition(isect_prim_ref *refs, size_t begin, size_t end, const bi
  * reference, and never a worse split. */
 #define SMALL_EXACT 16
 
+/* a small node's references: boxes, centroids and their order on each axis */
+typedef struct small_node {
+    v4 lo[SMALL_EXACT], hi[SMALL_EXACT], c[SMALL_EXACT];
+    uint8_t ord[3][SMALL_EXACT];
+} small_node;
+
 /* The exact split of a node of 2..SMALL_EXACT references with at least one
  * active axis and moderate extents (areas in float); the reference order
- * on an axis is by centroid coordinate, ties by position.  Returns false (no split found:
- * cannot happen) or sets *best, the order of best.axis in ord. */
+ * on an axis is by centroid coordinate, ties by position.  Returns false
+ * (no split found: cannot happen) or sets *best; sn receives the
+ * references and their orders. */
 static bool small_sweep(const isect_prim_ref *r, size_t n, const bool active[3], bool clamp,
-                        best_split *best, uint8_t ord[SMALL_EXACT])
+                        best_split *best, small_node *sn)
 {
-    v4 lo[SMALL_EXACT], hi[SMALL_EXACT];
     float cen[3][SMALL_EXACT];
     for (size_t i = 0; i < n; i++) {
-        lo[i] = v4_load3(r[i].lo);
-        hi[i] = v4_load3(r[i].hi);
+        sn->lo[i] = v4_load3(r[i].lo);
+        sn->hi[i] = v4_load3(r[i].hi);
+        sn->c[i] = centroid_of(sn->lo[i], sn->hi[i], clamp);
         float c[4];
-        v4_store(c, centroid_of(lo[i], hi[i], clamp));
+        v4_store(c, sn->c[i]);
         for (int a = 0; a < 3; a++)
             cen[a][i] = c[a];
     }
@@ -574,11 +581,12 @@ static bool small_sweep(const isect_prim_ref *r, size_t n, const bool active[3],
     for (int a = 0; a < 3; a++) {
         if (!active[a])
             continue;
-        uint8_t o[SMALL_EXACT];
+        uint8_t *o = sn->ord[a];
+        const float *ca = cen[a];
         for (size_t i = 0; i < n; i++) {
             /* insertion sort, stable */
             size_t k = i;
-            while (k > 0 && cen[a][o[k - 1]] > cen[a][i]) {
+            while (k > 0 && ca[o[k - 1]] > ca[i]) {
                 o[k] = o[k - 1];
                 k--;
             }
@@ -587,23 +595,24 @@ static bool small_sweep(const isect_prim_ref *r, size_t n, const bool active[3],
         float right_cost[SMALL_EXACT];
         v4 l = pinf, h = ninf;
         for (size_t k = n - 1; k >= 1; k--) {
-            l = v4_min(l, lo[o[k]]);
-            h = v4_max(h, hi[o[k]]);
+            l = v4_min(l, sn->lo[o[k]]);
+            h = v4_max(h, sn->hi[o[k]]);
             right_cost[k] = v4_half_area(v4_sub(h, l)) * (float)(n - k);
         }
         l = pinf;
         h = ninf;
         for (size_t k = 1; k < n; k++) {
-            l = v4_min(l, lo[o[k - 1]]);
-            h = v4_max(h, hi[o[k - 1]]);
+            l = v4_min(l, sn->lo[o[k - 1]]);
+            h = v4_max(h, sn->hi[o[k - 1]]);
             float c = v4_half_area(v4_sub(h, l)) * (float)k + right_cost[k];
-            size_t imb = 2 * k > n ? 2 * k - n : n - 2 * k;
-            if (c < best_cost || (c == best_cost && imb < best_imb)) {
-                best_cost = c;
-                best_imb = imb;
-                best->axis = a;
-                best->plane = (unsigned)k;
-                memcpy(ord, o, n);
+            if (c <= best_cost) {
+                size_t imb = 2 * k > n ? 2 * k - n : n - 2 * k;
+                if (c < best_cost || imb < best_imb) {
+                    best_cost = c;
+                    best_imb = imb;
+                    best->axis = a;
+                    best->plane = (unsigned)k;
+                }
             }
         }
     }
@@ -611,24 +620,25 @@ static bool small_sweep(const isect_prim_ref *r, size_t n, const bool active[3],
     return best->axis >= 0;
 }
 
-/* Reorder refs[begin, end) into ord (n <= SMALL_EXACT) and split it at
- * begin + k, with the children's boxes. */
-static void small_partition(isect_prim_ref *refs, size_t begin, size_t end, const uint8_t *ord, size_t k,
-                            bool clamp, split *sp)
+/* Reorder refs[begin, end) (n <= SMALL_EXACT) into the order of the best
+ * split's axis and split it at begin + k, with the children's boxes. */
+static void small_partition(isect_prim_ref *refs, size_t begin, size_t end, const small_node *sn,
+                            const best_split *best, split *sp)
 {
-    const size_t n = end - begin;
+    const size_t n = end - begin, k = best->plane;
+    const uint8_t *ord = sn->ord[best->axis];
     isect_prim_ref tmp[SMALL_EXACT];
     memcpy(tmp, &refs[begin], n * sizeof *tmp);
     const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
     v4 blo[2] = {pinf, pinf}, bhi[2] = {ninf, ninf}, clo[2] = {pinf, pinf}, chi[2] = {ninf, ninf};
     for (size_t i = 0; i < n; i++) {
-        refs[begin + i] = tmp[ord[i]];
-        const v4 lo = v4_load3(tmp[ord[i]].lo), hi = v4_load3(tmp[ord[i]].hi), c = centroid_of(lo, hi, clamp);
+        const unsigned o = ord[i];
+        refs[begin + i] = tmp[o];
         const int side = i >= k;
-        blo[side] = v4_min(blo[side], lo);
-        bhi[side] = v4_max(bhi[side], hi);
-        clo[side] = v4_min(clo[side], c);
-        chi[side] = v4_max(chi[side], c);
+        blo[side] = v4_min(blo[side], sn->lo[o]);
+        bhi[side] = v4_max(bhi[side], sn->hi[o]);
+        clo[side] = v4_min(clo[side], sn->c[o]);
+        chi[side] = v4_max(chi[side], sn->c[o]);
     }
     sp->leaf = false;
     sp->mid = begin + k;
@@ -676,8 +686,8 @@ static split do_split(const build_ctx *ctx, binset *bins, size_t begin, size_t e
 
     if (n <= SMALL_EXACT && in_float) {
         best_split best;
-        uint8_t ord[SMALL_EXACT];
-        if (small_sweep(ctx->refs + begin, n, bs.active, clamp, &best, ord)) {
+        small_node sn;
+        if (small_sweep(ctx->refs + begin, n, bs.active, clamp, &best, &sn)) {
             if (n <= ctx->max_leaf) {
                 const double area = box_area(nb);
                 double leaf_cost = SAH_ISECT * (double)n;
@@ -687,7 +697,7 @@ static split do_split(const build_ctx *ctx, binset *bins, size_t begin, size_t e
                     return sp;
                 }
             }
-            small_partition(ctx->refs, begin, end, ord, best.plane, clamp, &sp);
+            small_partition(ctx->refs, begin, end, &sn, &best, &sp);
             return sp;
         }
     }
