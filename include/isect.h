@@ -225,6 +225,13 @@ typedef struct isect_build_options {
     isect_build_quality quality;
     unsigned max_leaf_size; /* primitives per leaf; 0 = the default */
     unsigned threads;       /* build threads; 0 = every core */
+    /* ISECT_BUILD_HIGH only: the extra references spatial splits may add
+     * (triangles cut at a split plane and referenced from both sides), as a
+     * fraction of the primitive count: the tree holds at most
+     * (1 + split_budget) * primitives references.  0 = the default (0.5);
+     * negative = no spatial splits (the plain binned SAH tree); NaN is an
+     * invalid argument; +INFINITY = no limit but the library's. */
+    float split_budget;
 } isect_build_options;
 
 /* Fill *options with the defaults (the same as passing NULL to commit). */
@@ -255,6 +262,10 @@ typedef struct isect_scene_stats {
     size_t max_depth;
     size_t max_leaf_primitives;
     size_t accel_bytes;    /* bytes of the acceleration structure queries use */
+    /* primitive references in the tree's leaves: the valid primitive count,
+     * more when spatial splits (ISECT_BUILD_HIGH) referenced a triangle from
+     * several leaves; 0 for the scan */
+    size_t reference_count;
 } isect_scene_stats;
 
 ISECT_API isect_status isect_scene_get_stats(const isect_scene *scene, isect_scene_stats *stats);

@@ -10,7 +10,8 @@
  *           at one step share one cache line.  Node 0 is the root, node 1 is
  *           padding.
  *   prims:  48 bytes per primitive reference, in leaf order, each leaf a
- *           contiguous run: a copy of the triangle's three corners (or the
+ *           contiguous run (with spatial splits one triangle may have
+ *           references in several leaves): a copy of the triangle's three corners (or the
  *           sphere's x, y, z, r) plus geom_id, prim_id and kind, so leaf tests
  *           never chase index buffers.
  *
@@ -62,12 +63,36 @@ struct isect_bvh {
     unsigned depth;        /* levels (1 = the root is a leaf; 0 = empty) */
 };
 
+/* Spatial splits (bvh_sbvh.c, ISECT_BUILD_HIGH): the split budget when the
+ * options leave it 0, and the cap on references whatever the budget (leaf
+ * indices and node counts stay within 32 bits). */
+#define ISECT_BVH_DEFAULT_SPLIT_BUDGET 0.5f
+#define ISECT_BVH_MAX_REFERENCES ((size_t)0x7FFFFFFF)
+
 /* Check the tree of a committed BVH scene: every valid primitive referenced
- * exactly once (and no invalid one), leaf copies equal to the geometry's
- * data, every child box inside its parent's, every primitive's bounds
- * inside its leaf's box, leaf sizes and depth within their bounds, and the
- * counts in the stats.  ISECT_OK, or ISECT_ERROR_INVALID_OPERATION with the
- * first problem described in msg (msg may be NULL). */
+ * (and no invalid one), leaf copies equal to the geometry's data, every
+ * child box inside its parent's, leaf sizes and depth within their bounds,
+ * and the counts in the stats.  When the tree holds as many references as
+ * valid primitives (no spatial splits), each primitive exactly once with
+ * its whole bounds inside its leaf's box; when it holds more
+ * (stats.reference_count, spatial splits), each at least once, a primitive
+ * referenced once (and every sphere or user primitive) with its whole
+ * bounds inside the leaf box, and a triangle referenced several times
+ * covered: its corners, points along its edges and a grid of interior
+ * points (computed in double) each inside the box of at least one leaf that
+ * holds it (up to the float rounding of the point).  ISECT_OK, or
+ * ISECT_ERROR_INVALID_OPERATION with the first problem described in msg
+ * (msg may be NULL). */
 isect_status isect__bvh_validate(const isect_scene *s, char *msg, size_t msg_size);
+
+/* The primitive-side checks both validators (binary and wide) share: the
+ * tree's n leaf references, ref_prim[i] the scene-wide primitive index
+ * (geometry prim_offset + prim_id) of reference i and ref_box[i] (lo[3],
+ * hi[3]) the box of the leaf holding it, against the rules above (exactly
+ * once when n equals the valid primitive count, else at least once with
+ * coverage).  The references' records themselves are checked by the
+ * caller. */
+isect_status isect__validate_references(const isect_scene *s, const uint32_t *ref_prim,
+                                        const float (*ref_box)[6], size_t n, char *msg, size_t msg_size);
 
 #endif /* ISECT_BVH_H */

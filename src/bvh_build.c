@@ -1,8 +1,10 @@
 /*
  * bvh_build.c — the binary BVH: the build entry point (option checks, the
  * builder for the requested quality), the leaf copies and statistics of a
- * finished tree, and its release.  The builders live in bvh_sah.c and
- * bvh_morton.c, the validator in bvh_validate.c.
+ * finished tree, and its release.  The builders live in bvh_sah.c
+ * (DEFAULT, and HIGH with a negative split budget), bvh_sbvh.c (HIGH:
+ * spatial splits) and bvh_morton.c (FAST), the validator in
+ * bvh_validate.c.
  *
  * The reported SAH cost is
  *   sum_interior A(n)/A(root) * C_trav + sum_leaves A(l)/A(root) * |l| * C_isect
@@ -60,6 +62,7 @@ static void compute_stats(const struct isect_bvh *bvh, isect_scene_stats *st)
     st->max_leaf_primitives = 0;
     st->accel_bytes = sizeof *bvh + bvh->node_count * sizeof(isect_bvh_node) +
                       bvh->prim_count * sizeof(isect_bvh_prim);
+    st->reference_count = bvh->prim_count; /* > the valid count only with spatial splits */
     if (!bvh->node_count)
         return;
     const double root_area = node_area(&bvh->nodes[0]);
@@ -133,6 +136,10 @@ isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count
     const isect_allocator *alloc = &s->alloc;
     isect__bvh_release(s);
     unsigned max_leaf = options->max_leaf_size ? options->max_leaf_size : ISECT_BVH_DEFAULT_LEAF;
+    if (isnan(options->split_budget)) {
+        isect__free(alloc, refs);
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: split_budget is NaN", fn);
+    }
     if (max_leaf > ISECT_BVH_MAX_LEAF) {
         isect__free(alloc, refs);
         return isect__fail(ISECT_ERROR_INVALID_ARGUMENT,
@@ -154,5 +161,14 @@ isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count
     }
     if (options->quality == ISECT_BUILD_FAST)
         return isect__bvh_build_morton(s, bvh, refs, count, isect__resolve_threads(options->threads), leaf_copies);
+    if (options->quality == ISECT_BUILD_HIGH && !(options->split_budget < 0.0f)) {
+        /* spatial splits: at most (1 + budget) * count references */
+        double budget = options->split_budget > 0.0f ? options->split_budget : ISECT_BVH_DEFAULT_SPLIT_BUDGET;
+        double limit = (double)count * (1.0 + budget);
+        size_t max_refs = limit >= (double)ISECT_BVH_MAX_REFERENCES ? ISECT_BVH_MAX_REFERENCES : (size_t)limit;
+        if (max_refs < count)
+            max_refs = count;
+        return isect__bvh_build_sbvh(s, bvh, refs, count, max_refs, options, leaf_copies);
+    }
     return isect__bvh_build_sah(s, bvh, refs, count, options, leaf_copies);
 }

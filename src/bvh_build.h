@@ -2,7 +2,9 @@
  * bvh_build.h — what the binary-BVH builders share (internal to bvh_*.c):
  * boxes, reference centroids, the SAH constants, and the finishing step
  * that hands a built node array to the scene.  The builders:
- *   bvh_sah.c     binned SAH (DEFAULT and HIGH quality; Wald 2007)
+ *   bvh_sah.c     binned SAH (DEFAULT quality, and HIGH without spatial
+ *                 splits; Wald 2007)
+ *   bvh_sbvh.c    binned SAH with spatial splits (HIGH; Stich et al. 2009)
  *   bvh_morton.c  Morton-code LBVH (FAST quality)
  * bvh_build.c holds the entry point that checks the options and picks one,
  * bvh_validate.c the validator.
@@ -103,6 +105,11 @@ void isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *re
  * isect__bvh_finish). */
 isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
                                   size_t count, const isect_build_options *options, bool leaf_copies);
+/* Spatial-split SAH (ISECT_BUILD_HIGH with a split budget >= 0): refs may
+ * be duplicated up to max_refs references in total (>= count). */
+isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
+                                   size_t count, size_t max_refs, const isect_build_options *options,
+                                   bool leaf_copies);
 isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
                                      size_t count, unsigned threads, bool leaf_copies);
 

@@ -13,10 +13,18 @@ static void slot_box(const isect_node8 *n, int i, float lo[3], float hi[3])
     hi[0] = n->hi_x[i], hi[1] = n->hi_y[i], hi[2] = n->hi_z[i];
 }
 
-/* Check one leaf: its blocks hold the right kinds, exact corner copies, and
- * primitives whose bounds lie inside the leaf box; marks them seen. */
+/* The leaf references found so far: scene-wide primitive index and the
+ * box of the leaf holding it (checked by isect__validate_references). */
+typedef struct ref_list {
+    uint32_t *prim;
+    float (*box)[6];
+    size_t n, cap;
+} ref_list;
+
+/* Check one leaf: its blocks hold the right kinds and exact corner copies;
+ * records its primitives with the leaf box. */
 static isect_status check_leaf(const isect_scene *s, const isect_wide_bvh *w, uint32_t ref, uint32_t aux,
-                               const float lo[3], const float hi[3], uint8_t *seen, char *msg, size_t size)
+                               const float lo[3], const float hi[3], ref_list *refs, char *msg, size_t size)
 {
     uint32_t first = ref & ~ISECT_CHILD_LEAF, nt = aux & 0xFF, ng = (aux >> 8) & 0xFF;
     if ((size_t)first + nt + ng > w->block_count || nt + ng == 0)
@@ -32,8 +40,13 @@ static isect_status check_leaf(const isect_scene *s, const isect_wide_bvh *w, ui
             const isect_geometry *g = &s->geoms[gid];
             if ((g->kind == ISECT_GEOM_TRIANGLES) != (k < nt))
                 return isect__validate_fail(msg, size, "block %u: primitive of the wrong kind", first + k);
-            if (seen[(size_t)g->prim_offset + pid]++)
-                return isect__validate_fail(msg, size, "geom %u prim %u referenced twice", gid, pid);
+            if (refs->n == refs->cap)
+                return isect__validate_fail(msg, size, "more leaf references than the %zu the stats say",
+                                            s->stats.reference_count);
+            refs->prim[refs->n] = g->prim_offset + pid;
+            memcpy(refs->box[refs->n], lo, 3 * sizeof(float));
+            memcpy(refs->box[refs->n] + 3, hi, 3 * sizeof(float));
+            refs->n++;
             if (g->kind == ISECT_GEOM_TRIANGLES) {
                 const uint32_t *ix = isect__triangle(g, pid);
                 for (int c = 0; c < 3; c++)
@@ -43,9 +56,6 @@ static isect_status check_leaf(const isect_scene *s, const isect_wide_bvh *w, ui
                             return isect__validate_fail(msg, size, "block %u lane %d: corner copy differs", first + k, l);
                     }
             }
-            float plo[3], phi[3];
-            if (isect__prim_bounds(g, pid, plo, phi) && !isect__box_inside(plo, phi, lo, hi))
-                return isect__validate_fail(msg, size, "geom %u prim %u outside its leaf box", gid, pid);
         }
     }
     return ISECT_OK;
@@ -56,9 +66,14 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
     const isect_wide_bvh *w = s->wide;
     if (msg && size)
         msg[0] = '\0';
-    uint8_t *seen = calloc(s->prim_count ? s->prim_count : 1, 1);
-    if (!seen)
+    ref_list refs = {NULL, NULL, 0, s->stats.reference_count};
+    refs.prim = malloc((refs.cap ? refs.cap : 1) * sizeof *refs.prim);
+    refs.box = malloc((refs.cap ? refs.cap : 1) * sizeof *refs.box);
+    if (!refs.prim || !refs.box) {
+        free(refs.prim);
+        free(refs.box);
         return isect__validate_fail(msg, size, "out of memory");
+    }
     isect_status st = ISECT_OK;
     if (w->root != ISECT_CHILD_EMPTY) {
         struct {
@@ -83,7 +98,7 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
                 break;
             }
             if (ref & ISECT_CHILD_LEAF) {
-                st = check_leaf(s, w, ref, aux, lo, hi, seen, msg, size);
+                st = check_leaf(s, w, ref, aux, lo, hi, &refs, msg, size);
                 continue;
             }
             if (ref >= w->node_count) {
@@ -111,14 +126,10 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
                 st = isect__validate_fail(msg, size, "node %u has %d children", ref, kids);
         }
     }
-    for (uint32_t gi = 0; gi < s->geom_count && st == ISECT_OK; gi++) {
-        const isect_geometry *g = &s->geoms[gi];
-        for (uint32_t p = 0; p < g->prim_count; p++)
-            if (g->valid[p] && !seen[(size_t)g->prim_offset + p]) {
-                st = isect__validate_fail(msg, size, "valid geom %u prim %u not in the tree", gi, p);
-                break;
-            }
-    }
-    free(seen);
+    /* every primitive referenced, inside (or, cut, covered by) its leaf boxes */
+    if (st == ISECT_OK)
+        st = isect__validate_references(s, refs.prim, (const float (*)[6])refs.box, refs.n, msg, size);
+    free(refs.prim);
+    free(refs.box);
     return st;
 }

@@ -1,0 +1,824 @@
+/*
+ * bvh_sbvh.c — the binary BVH builder for ISECT_BUILD_HIGH: binned SAH with
+ * spatial splits after Stich, Friedrich, Dietrich, "Spatial Splits in
+ * Bounding Volume Hierarchies" (HPG 2009).
+ *
+ * At each node the builder evaluates the binned object split (centroid
+ * bins, as bvh_sah.c does) and, when the boxes of that split's two children
+ * overlap by more than ALPHA of the root's surface area (the paper's test),
+ * a spatial split: the node box is cut into SPATIAL_BINS slabs along each
+ * axis (but thin ones, see SPATIAL_MIN_EXTENT), every triangle reference is chopped into the slabs it crosses (the
+ * bounds of the triangle clipped to the slab, intersected with the
+ * reference's box), and the SAH of each slab boundary is computed from the
+ * entry and exit counts.  A triangle crossing the chosen plane becomes two
+ * references, one per side, unless the paper's reference unsplitting finds
+ * that putting it whole on one side is cheaper.  Spheres and user
+ * primitives are never cut: in a spatial split they go whole to the side of
+ * their centroid (they still take part in object splits as usual).
+ *
+ * Budget: the references may grow to max_refs in total.  Each node carries
+ * a cap on its subtree's references; a spatial split is taken only when its
+ * two children fit under the cap, and the remaining headroom is shared
+ * between the children in proportion to their sizes (so the tree does not
+ * depend on the order nodes are built in).  Depth: as in bvh_sah.c, below
+ * level ISECT_BVH_SAH_LEVELS every split is an object median, which halves
+ * the count; the total is at most 2^31 - 1 references, so leaves stay
+ * within ISECT_BVH_MAX_DEPTH levels.  No child is ever empty: a spatial
+ * split that would leave one side empty is dropped for the object split.
+ *
+ * The build is serial (one thread whatever options->threads says), hence
+ * deterministic.
+ *
+ * Why the clipped boxes are conservative.  The traversal finds a triangle
+ * hit when the ray passes through a leaf box holding the triangle near the
+ * hit point; for unsplit references scene.c pads every triangle's box by
+ * pad = 2^-21 * m (m the largest |coordinate| of its corners), because the
+ * watertight test can report a hit point p up to a few ulps of m off the
+ * exact triangle T.  Call B0 that padded box.  Each reference r of T stands
+ * for the part of T in a region R(r), an intersection of closed half-spaces
+ * (the whole space at the root); a spatial split at x_a = s replaces r by
+ * r_left with R(r) ∩ {x_a <= s} and r_right with R(r) ∩ {x_a >= s}, which
+ * together still cover T ∩ R(r); a reference moved whole to one side
+ * (object split, unsplitting, or a side with nothing of T) keeps its region
+ * and box.  So the regions of T's references always cover T.  Invariant:
+ *     box(r) ⊇ (bounds(T ∩ R(r)) ⊕ pad) ∩ B0,
+ * where ⊕ pad grows a box by pad on every side.  At the root box(r) = B0.
+ * At a cut, the child's box is computed as
+ *     round_out(bounds(T ∩ H) ⊕ pad) ∩ box(r),  H the child's half-space,
+ * where bounds(T ∩ H) is the box of the clipped polygon's vertices (the
+ * corners of T inside H and the points where T's edges cross the plane),
+ * computed in double.  The corners are exact; a crossing point carries an
+ * error of a few double ulps of m, far below pad (2^-21 m), so the padded
+ * double box contains the exact bounds(T ∩ H) ⊕ (pad - that error), and
+ * rounding each bound outward to float (nextafterf when the conversion went
+ * inward) only enlarges it.  With the invariant for r, box(r) ⊇
+ * (bounds(T ∩ R(r) ∩ H) ⊕ pad) ∩ B0, and the intersection of the two is
+ * what the invariant asks of the child.  The child's box never exceeds its
+ * parent reference's box, hence never B0.  Consequence: any point p within
+ * pad of a point q of T (per axis) and inside B0 — every hit point the
+ * unsplit tree is built to contain — lies in box(r) for the reference r
+ * whose region holds q, so the ray meets a leaf holding T where the unsplit
+ * tree's leaf would have been met.  A triangle lying in the split plane is
+ * inside both closed half-spaces, so both sides get a (non-empty)
+ * reference: it is never lost.  An empty computed side means the exact
+ * T ∩ R(r) ∩ H is empty too (the computed box contains it), so the other
+ * side alone covers the part.  Which references go where is decided from
+ * binned (approximate) quantities, but that only affects quality: every
+ * placement keeps the invariant.
+ *
+ * Duplicates: a triangle may sit in several leaves.  Every reference of it
+ * tests the same corners, so the traversal (binary or the wide collapse,
+ * which may even put two of them in one block) finds the same hit several
+ * times, and the tie rule (smaller t, then ids) leaves the answer as the
+ * scan's.
+ */
+#include "bvh_build.h"
+
+#include <stdlib.h>
+
+#define OBJECT_BINS 64
+#define SPATIAL_BINS 16
+/* spatial splits are evaluated on the axes where the node is at least this
+ * fraction of its longest extent (a thin axis would chop every triangle
+ * into many slabs for splits that hardly ever win) */
+#define SPATIAL_MIN_EXTENT 0.25
+/* spatial splits are tried when the object split's children overlap by
+ * more than this fraction of the root's surface area (the paper's alpha) */
+#define ALPHA 1e-5
+
+typedef struct obin {
+    bbox b;
+    uint32_t n;
+} obin;
+
+typedef struct sbin {
+    bbox b;
+    uint32_t enter, exit;
+} sbin;
+
+typedef struct sbvh_ctx {
+    const isect_scene *s;
+    const isect_allocator *alloc;
+    unsigned max_leaf;
+    double root_area;
+    /* output: leaf references in leaf order, and the nodes */
+    isect_prim_ref *out;
+    size_t out_used, out_cap;
+    isect_bvh_node *nodes;
+    size_t node_used, node_cap;
+    bool oom;
+} sbvh_ctx;
+
+/* ------------------------------------------------------------ helpers */
+
+static bool is_triangle(const sbvh_ctx *c, const isect_prim_ref *r)
+{
+    return c->s->geoms[r->geom_id].kind == ISECT_GEOM_TRIANGLES;
+}
+
+static void corners(const sbvh_ctx *c, const isect_prim_ref *r, double v[3][3])
+{
+    const isect_geometry *g = &c->s->geoms[r->geom_id];
+    const uint32_t *ix = isect__triangle(g, r->prim_id);
+    for (int k = 0; k < 3; k++) {
+        const float *p = isect__vertex(g, ix[k]);
+        for (int a = 0; a < 3; a++)
+            v[k][a] = p[a];
+    }
+}
+
+static inline double dmin(double a, double b) { return a < b ? a : b; }
+static inline double dmax(double a, double b) { return a > b ? a : b; }
+
+/* float not above / not below a double */
+static float round_down(double x)
+{
+    float f = (float)x;
+    return (double)f > x ? nextafterf(f, -INFINITY) : f;
+}
+
+static float round_up(double x)
+{
+    float f = (float)x;
+    return (double)f < x ? nextafterf(f, INFINITY) : f;
+}
+
+/* The box of triangle v clipped to the slab lo_s <= x_axis <= hi_s (either
+ * end may be infinite), grown by the padding and rounded outward to float,
+ * then intersected with `within` (the reference's box).  The clipped
+ * polygon's vertices are the corners inside the slab and the points where
+ * an edge crosses one of the slab's planes (what Sutherland-Hodgman
+ * clipping against the two planes produces); their box is the clipped
+ * polygon's box.  false when the result is empty.  See the comment at the
+ * top for why the box is conservative. */
+static bool clip_box(const double v[3][3], int axis, double lo_s, double hi_s, const bbox *within, bbox *out)
+{
+    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    bool any = false;
+    double m = 0.0;
+    for (int k = 0; k < 3; k++) {
+        for (int a = 0; a < 3; a++)
+            m = dmax(m, fabs(v[k][a]));
+        double x = v[k][axis];
+        if (x >= lo_s && x <= hi_s) {
+            any = true;
+            for (int a = 0; a < 3; a++) {
+                lo[a] = dmin(lo[a], v[k][a]);
+                hi[a] = dmax(hi[a], v[k][a]);
+            }
+        }
+    }
+    const double planes[2] = {lo_s, hi_s};
+    for (int e = 0; e < 3; e++) {
+        const double *p = v[e], *q = v[(e + 1) % 3];
+        for (int j = 0; j < 2; j++) {
+            double s = planes[j];
+            if (!isfinite(s))
+                continue;
+            if (!((p[axis] < s && q[axis] > s) || (p[axis] > s && q[axis] < s)))
+                continue; /* corners on the plane are counted above */
+            double t = (s - p[axis]) / (q[axis] - p[axis]);
+            any = true;
+            for (int a = 0; a < 3; a++) {
+                double x = a == axis ? s : p[a] + t * (q[a] - p[a]);
+                lo[a] = dmin(lo[a], x);
+                hi[a] = dmax(hi[a], x);
+            }
+        }
+    }
+    if (!any)
+        return false;
+    const double pad = m * 0x1p-21;
+    for (int a = 0; a < 3; a++) {
+        float l = round_down(lo[a] - pad), h = round_up(hi[a] + pad);
+        out->lo[a] = l > within->lo[a] ? l : within->lo[a];
+        out->hi[a] = h < within->hi[a] ? h : within->hi[a];
+        if (!(out->lo[a] <= out->hi[a]))
+            return false;
+    }
+    return true;
+}
+
+static void ref_box(const isect_prim_ref *r, bbox *b)
+{
+    memcpy(b->lo, r->lo, sizeof b->lo);
+    memcpy(b->hi, r->hi, sizeof b->hi);
+}
+
+static void set_ref_box(isect_prim_ref *r, const bbox *b)
+{
+    memcpy(r->lo, b->lo, sizeof r->lo);
+    memcpy(r->hi, b->hi, sizeof r->hi);
+}
+
+static double overlap_area(const bbox *a, const bbox *b)
+{
+    bbox i;
+    for (int k = 0; k < 3; k++) {
+        i.lo[k] = a->lo[k] > b->lo[k] ? a->lo[k] : b->lo[k];
+        i.hi[k] = a->hi[k] < b->hi[k] ? a->hi[k] : b->hi[k];
+        if (!(i.lo[k] <= i.hi[k]))
+            return 0.0;
+    }
+    return box_area(&i);
+}
+
+/* centroid bin: the same double arithmetic for binning and partitioning */
+static unsigned obin_of(const isect_prim_ref *r, int a, double lo, double scale, unsigned nb)
+{
+    double f = ((double)(0.5f * clamp_half(r->lo[a]) + 0.5f * clamp_half(r->hi[a])) - lo) * scale;
+    if (!(f > 0.0))
+        return 0;
+    if (!(f < (double)(nb - 1)))
+        return nb - 1;
+    return (unsigned)f;
+}
+
+/* spatial bin of a coordinate on a slab grid lo + k * w */
+static unsigned sbin_of(double x, double lo, double inv_w, unsigned nb)
+{
+    double f = (x - lo) * inv_w;
+    if (!(f > 0.0))
+        return 0;
+    if (!(f < (double)(nb - 1)))
+        return nb - 1;
+    return (unsigned)f;
+}
+
+/* the total order of the median split: centroid on the axis, then ids (two
+ * references of one primitive never share a node: they come from the two
+ * sides of one cut) */
+static bool ref_less(const isect_prim_ref *a, const isect_prim_ref *b, int axis)
+{
+    float ca = 0.5f * clamp_half(a->lo[axis]) + 0.5f * clamp_half(a->hi[axis]);
+    float cb = 0.5f * clamp_half(b->lo[axis]) + 0.5f * clamp_half(b->hi[axis]);
+    if (ca != cb)
+        return ca < cb;
+    if (a->geom_id != b->geom_id)
+        return a->geom_id < b->geom_id;
+    return a->prim_id < b->prim_id;
+}
+
+static void sift_down(isect_prim_ref *r, size_t i, size_t n, int axis)
+{
+    for (;;) {
+        size_t c = 2 * i + 1;
+        if (c >= n)
+            return;
+        if (c + 1 < n && ref_less(&r[c], &r[c + 1], axis))
+            c++;
+        if (!ref_less(&r[i], &r[c], axis))
+            return;
+        isect_prim_ref t = r[i];
+        r[i] = r[c];
+        r[c] = t;
+        i = c;
+    }
+}
+
+/* heap sort by ref_less: O(n log n), no recursion, no global state */
+static void sort_refs(isect_prim_ref *r, size_t n, int axis)
+{
+    if (n < 2)
+        return;
+    for (size_t i = n / 2; i-- > 0;)
+        sift_down(r, i, n, axis);
+    for (size_t e = n - 1; e > 0; e--) {
+        isect_prim_ref t = r[0];
+        r[0] = r[e];
+        r[e] = t;
+        sift_down(r, 0, e, axis);
+    }
+}
+
+/* ------------------------------------------------------------- output */
+
+static uint32_t new_pair(sbvh_ctx *c)
+{
+    if (c->oom)
+        return 0;
+    if (c->node_used + 2 > c->node_cap) {
+        size_t cap = c->node_cap + c->node_cap / 2 + 64;
+        isect_bvh_node *n = isect__alloc_array(c->alloc, cap, sizeof *n);
+        if (!n) {
+            c->oom = true;
+            return 0;
+        }
+        memcpy(n, c->nodes, c->node_used * sizeof *n);
+        isect__free(c->alloc, c->nodes);
+        c->nodes = n;
+        c->node_cap = cap;
+    }
+    uint32_t i = (uint32_t)c->node_used;
+    c->node_used += 2;
+    return i;
+}
+
+static void make_leaf(sbvh_ctx *c, uint32_t slot, const isect_prim_ref *refs, size_t n)
+{
+    if (c->out_used + n > c->out_cap) {
+        size_t cap = c->out_cap + c->out_cap / 2 + n + 64;
+        isect_prim_ref *o = isect__alloc_array(c->alloc, cap, sizeof *o);
+        if (!o) {
+            c->oom = true;
+            return;
+        }
+        if (c->out_used)
+            memcpy(o, c->out, c->out_used * sizeof *o);
+        isect__free(c->alloc, c->out);
+        c->out = o;
+        c->out_cap = cap;
+    }
+    memcpy(c->out + c->out_used, refs, n * sizeof *refs);
+    c->nodes[slot].index = (uint32_t)c->out_used;
+    c->nodes[slot].count = (uint32_t)n;
+    c->out_used += n;
+}
+
+/* ---------------------------------------------------------- splitting */
+
+typedef struct obj_split {
+    int axis; /* -1: none */
+    unsigned plane, nbins;
+    double lo, scale;
+    double cost; /* A(L) nL + A(R) nR */
+    bbox lb, rb;
+} obj_split;
+
+static void eval_object(const isect_prim_ref *refs, size_t n, const bbox *cb, obj_split *o)
+{
+    o->axis = -1;
+    o->cost = INFINITY;
+    unsigned nb = n < OBJECT_BINS ? (n < 4 ? 4 : (unsigned)n) : OBJECT_BINS;
+    obin bins[OBJECT_BINS];
+    double right[OBJECT_BINS];
+    bbox rbox[OBJECT_BINS];
+    size_t best_imb = SIZE_MAX;
+    for (int a = 0; a < 3; a++) {
+        if (!(cb->hi[a] > cb->lo[a]))
+            continue;
+        double lo = cb->lo[a], scale = (double)nb * (1.0 - 1e-9) / ((double)cb->hi[a] - lo);
+        for (unsigned i = 0; i < nb; i++) {
+            box_empty(&bins[i].b);
+            bins[i].n = 0;
+        }
+        for (size_t i = 0; i < n; i++) {
+            obin *b = &bins[obin_of(&refs[i], a, lo, scale, nb)];
+            b->n++;
+            box_grow(&b->b, refs[i].lo, refs[i].hi);
+        }
+        bbox acc;
+        box_empty(&acc);
+        size_t cnt = 0;
+        for (unsigned p = nb - 1; p >= 1; p--) {
+            box_union(&acc, &bins[p].b);
+            cnt += bins[p].n;
+            right[p] = cnt ? box_area(&acc) * (double)cnt : -1.0;
+            rbox[p] = acc;
+        }
+        box_empty(&acc);
+        cnt = 0;
+        for (unsigned p = 1; p < nb; p++) {
+            box_union(&acc, &bins[p - 1].b);
+            cnt += bins[p - 1].n;
+            if (cnt == 0 || right[p] < 0.0)
+                continue;
+            double cost = box_area(&acc) * (double)cnt + right[p];
+            size_t imb = cnt > n - cnt ? 2 * cnt - n : n - 2 * cnt;
+            if (cost < o->cost || (cost == o->cost && imb < best_imb)) {
+                best_imb = imb;
+                o->cost = cost;
+                o->axis = a;
+                o->plane = p;
+                o->nbins = nb;
+                o->lo = lo;
+                o->scale = scale;
+                o->lb = acc;
+                o->rb = rbox[p];
+            }
+        }
+    }
+}
+
+typedef struct sp_split {
+    int axis; /* -1: none */
+    unsigned plane;
+    double lo, w;
+    double cost;
+    bbox lb, rb;
+    size_t nl, nr;
+} sp_split;
+
+/* bins a reference enters and leaves on an axis, with the chopped bounds
+ * grown into the bins; non-triangles: the centroid's bin, whole box */
+static void bin_spatial(const sbvh_ctx *c, const isect_prim_ref *r, int a, double lo, double w, sbin *bins,
+                        unsigned nb)
+{
+    const double inv = 1.0 / w;
+    if (!is_triangle(c, r)) {
+        double ce = 0.5 * (double)clamp_half(r->lo[a]) + 0.5 * (double)clamp_half(r->hi[a]);
+        unsigned k = sbin_of(ce, lo, inv, nb);
+        box_grow(&bins[k].b, r->lo, r->hi);
+        bins[k].enter++;
+        bins[k].exit++;
+        return;
+    }
+    unsigned k0 = sbin_of(r->lo[a], lo, inv, nb), k1 = sbin_of(r->hi[a], lo, inv, nb);
+    if (k0 == k1) {
+        box_grow(&bins[k0].b, r->lo, r->hi);
+        bins[k0].enter++;
+        bins[k0].exit++;
+        return;
+    }
+    /* The chopping only estimates the split's cost (the split itself clips
+     * conservatively, see do_spatial), so it is done the cheap way: the
+     * corners sorted along the axis, each slab's piece bounded by the
+     * corners inside it and the two points where each slab plane crosses
+     * the triangle's boundary (computed once per plane), clamped to the
+     * reference's box. */
+    double v[3][3];
+    corners(c, r, v);
+    const double *p[3] = {v[0], v[1], v[2]};
+    for (int i = 0; i < 2; i++)
+        for (int j = 0; j < 2 - i; j++)
+            if (p[j][a] > p[j + 1][a]) {
+                const double *t = p[j];
+                p[j] = p[j + 1];
+                p[j + 1] = t;
+            }
+    unsigned first = nb, last = 0;
+    double prev[2][3] = {{0.0}}; /* the crossing points of the slab's lower plane */
+    bool have_prev = false;
+    for (unsigned k = k0; k <= k1; k++) {
+        double lo_p[3], hi_p[3];
+        for (int d = 0; d < 3; d++)
+            lo_p[d] = INFINITY, hi_p[d] = -INFINITY;
+        const double s0 = k == k0 ? -INFINITY : lo + (double)k * w;
+        const double s1 = k == k1 ? INFINITY : lo + (double)(k + 1) * w;
+        bool any = false;
+        for (int i = 0; i < 3; i++)
+            if (p[i][a] >= s0 && p[i][a] <= s1) {
+                any = true;
+                for (int d = 0; d < 3; d++)
+                    lo_p[d] = dmin(lo_p[d], p[i][d]), hi_p[d] = dmax(hi_p[d], p[i][d]);
+            }
+        if (have_prev) {
+            any = true;
+            for (int e = 0; e < 2; e++)
+                for (int d = 0; d < 3; d++)
+                    lo_p[d] = dmin(lo_p[d], prev[e][d]), hi_p[d] = dmax(hi_p[d], prev[e][d]);
+        }
+        have_prev = false;
+        if (k < k1 && s1 > p[0][a] && s1 < p[2][a]) {
+            /* the upper plane crosses the long edge p0-p2 and one short one */
+            const double *q0 = s1 <= p[1][a] ? p[0] : p[1], *q1 = s1 <= p[1][a] ? p[1] : p[2];
+            const double t0 = (s1 - p[0][a]) / (p[2][a] - p[0][a]), t1 = (s1 - q0[a]) / (q1[a] - q0[a]);
+            for (int d = 0; d < 3; d++) {
+                prev[0][d] = p[0][d] + t0 * (p[2][d] - p[0][d]);
+                prev[1][d] = q0[d] + t1 * (q1[d] - q0[d]);
+            }
+            have_prev = true;
+            any = true;
+            for (int e = 0; e < 2; e++)
+                for (int d = 0; d < 3; d++)
+                    lo_p[d] = dmin(lo_p[d], prev[e][d]), hi_p[d] = dmax(hi_p[d], prev[e][d]);
+        }
+        if (!any)
+            continue;
+        bbox piece;
+        bool empty = false;
+        for (int d = 0; d < 3; d++) {
+            piece.lo[d] = (float)dmax(lo_p[d], r->lo[d]);
+            piece.hi[d] = (float)dmin(hi_p[d], r->hi[d]);
+            empty |= !(piece.lo[d] <= piece.hi[d]);
+        }
+        if (empty)
+            continue;
+        box_union(&bins[k].b, &piece);
+        if (first == nb)
+            first = k;
+        last = k;
+    }
+    if (first == nb) { /* the box reaches into slabs the triangle does not: keep it whole */
+        box_grow(&bins[k0].b, r->lo, r->hi);
+        first = last = k0;
+    }
+    bins[first].enter++;
+    bins[last].exit++;
+}
+
+static void eval_spatial(const sbvh_ctx *c, const isect_prim_ref *refs, size_t n, const bbox *nb_box,
+                         sp_split *sp)
+{
+    sp->axis = -1;
+    sp->cost = INFINITY;
+    const unsigned nb = SPATIAL_BINS;
+    sbin bins[SPATIAL_BINS];
+    double right[SPATIAL_BINS];
+    bbox rbox[SPATIAL_BINS];
+    size_t rcnt[SPATIAL_BINS];
+    double longest = 0.0;
+    for (int a = 0; a < 3; a++)
+        longest = dmax(longest, (double)nb_box->hi[a] - (double)nb_box->lo[a]);
+    for (int a = 0; a < 3; a++) {
+        double lo = nb_box->lo[a], hi = nb_box->hi[a];
+        if (!(hi > lo) || !isfinite(lo) || !isfinite(hi) || hi - lo < SPATIAL_MIN_EXTENT * longest)
+            continue;
+        double w = (hi - lo) / nb;
+        if (!(w > 0.0))
+            continue;
+        for (unsigned i = 0; i < nb; i++) {
+            box_empty(&bins[i].b);
+            bins[i].enter = bins[i].exit = 0;
+        }
+        for (size_t i = 0; i < n; i++)
+            bin_spatial(c, &refs[i], a, lo, w, bins, nb);
+        bbox acc;
+        box_empty(&acc);
+        size_t cnt = 0;
+        for (unsigned p = nb - 1; p >= 1; p--) {
+            box_union(&acc, &bins[p].b);
+            cnt += bins[p].exit;
+            right[p] = cnt ? box_area(&acc) * (double)cnt : -1.0;
+            rbox[p] = acc;
+            rcnt[p] = cnt;
+        }
+        box_empty(&acc);
+        cnt = 0;
+        for (unsigned p = 1; p < nb; p++) {
+            box_union(&acc, &bins[p - 1].b);
+            cnt += bins[p - 1].enter;
+            if (cnt == 0 || right[p] < 0.0)
+                continue;
+            double cost = box_area(&acc) * (double)cnt + right[p];
+            if (cost < sp->cost) {
+                sp->cost = cost;
+                sp->axis = a;
+                sp->plane = p;
+                sp->lo = lo;
+                sp->w = w;
+                sp->lb = acc;
+                sp->rb = rbox[p];
+                sp->nl = cnt;
+                sp->nr = rcnt[p];
+            }
+        }
+    }
+}
+
+/* Perform spatial split sp of refs[0, n) into new arrays *L and *R (counts
+ * *nl, *nr), with reference unsplitting.  false when out of memory, over
+ * the cap, or when a side came out empty (the caller then splits by
+ * objects); nothing is allocated then. */
+static bool do_spatial(sbvh_ctx *c, const isect_prim_ref *refs, size_t n, size_t cap, const sp_split *sp,
+                       isect_prim_ref **L, size_t *nl, isect_prim_ref **R, size_t *nr)
+{
+    const int a = sp->axis;
+    const double s = sp->lo + (double)sp->plane * sp->w, inv = 1.0 / sp->w;
+    /* the paper's unsplitting compares against the binned children */
+    const double al = box_area(&sp->lb), ar = box_area(&sp->rb);
+    const double nL = (double)sp->nl, nR = (double)sp->nr;
+    /* each side gets at most one reference of each of the n */
+    isect_prim_ref *l = isect__alloc_array(c->alloc, n, sizeof *l);
+    isect_prim_ref *r = isect__alloc_array(c->alloc, n, sizeof *r);
+    if (!l || !r) {
+        isect__free(c->alloc, l);
+        isect__free(c->alloc, r);
+        c->oom = true;
+        return false;
+    }
+    size_t il = 0, ir = 0;
+    for (size_t i = 0; i < n; i++) {
+        const isect_prim_ref *x = &refs[i];
+        int side; /* -1 left, 1 right, 0 both */
+        bbox lb, rb;
+        if (!is_triangle(c, x)) {
+            double ce = 0.5 * (double)clamp_half(x->lo[a]) + 0.5 * (double)clamp_half(x->hi[a]);
+            side = sbin_of(ce, sp->lo, inv, SPATIAL_BINS) < sp->plane ? -1 : 1;
+        } else {
+            unsigned k0 = sbin_of(x->lo[a], sp->lo, inv, SPATIAL_BINS);
+            unsigned k1 = sbin_of(x->hi[a], sp->lo, inv, SPATIAL_BINS);
+            if (k1 < sp->plane) {
+                side = -1;
+            } else if (k0 >= sp->plane) {
+                side = 1;
+            } else {
+                double v[3][3];
+                bbox xb;
+                corners(c, x, v);
+                ref_box(x, &xb);
+                bool hl = clip_box(v, a, -INFINITY, s, &xb, &lb);
+                bool hr = clip_box(v, a, s, INFINITY, &xb, &rb);
+                if (!hl && !hr) {
+                    side = -1; /* cannot happen; keep it whole */
+                } else if (!hr) {
+                    side = -2; /* left, clipped */
+                } else if (!hl) {
+                    side = 2; /* right, clipped */
+                } else {
+                    /* unsplitting: whole to one side if that costs less */
+                    bbox ul = sp->lb, ur = sp->rb;
+                    box_union(&ul, &xb);
+                    box_union(&ur, &xb);
+                    double c_split = al * nL + ar * nR;
+                    double c_left = box_area(&ul) * nL + ar * (nR - 1.0);
+                    double c_right = al * (nL - 1.0) + box_area(&ur) * nR;
+                    if (c_left < c_split && c_left <= c_right)
+                        side = -1;
+                    else if (c_right < c_split)
+                        side = 1;
+                    else
+                        side = 0;
+                }
+            }
+        }
+        if (side == 0 && il + ir + (n - i) + 1 > cap)
+            side = (x->hi[a] - s) > (s - x->lo[a]) ? 1 : -1; /* no budget left here: keep it whole */
+        switch (side) {
+        case -1: l[il++] = *x; break;
+        case 1: r[ir++] = *x; break;
+        case -2: l[il] = *x; set_ref_box(&l[il++], &lb); break;
+        case 2: r[ir] = *x; set_ref_box(&r[ir++], &rb); break;
+        default:
+            l[il] = *x;
+            set_ref_box(&l[il++], &lb);
+            r[ir] = *x;
+            set_ref_box(&r[ir++], &rb);
+            break;
+        }
+    }
+    if (il == 0 || ir == 0 || il + ir > cap) {
+        isect__free(c->alloc, l);
+        isect__free(c->alloc, r);
+        return false;
+    }
+    *L = l, *nl = il, *R = r, *nr = ir;
+    return true;
+}
+
+/* Object split of refs[0, n) into new arrays: by the binned plane o, or the
+ * median on the widest centroid axis (o == NULL). */
+static bool do_object(sbvh_ctx *c, isect_prim_ref *refs, size_t n, const bbox *cb, const obj_split *o,
+                      isect_prim_ref **L, size_t *nl, isect_prim_ref **R, size_t *nr)
+{
+    size_t mid;
+    if (o) {
+        size_t i = 0, j = n;
+        while (i < j) {
+            if (obin_of(&refs[i], o->axis, o->lo, o->scale, o->nbins) < o->plane) {
+                i++;
+            } else {
+                j--;
+                isect_prim_ref t = refs[i];
+                refs[i] = refs[j];
+                refs[j] = t;
+            }
+        }
+        mid = i;
+    } else {
+        mid = n;
+    }
+    if (mid == 0 || mid == n) {
+        int axis = -1;
+        double best = 0.0;
+        for (int a = 0; a < 3; a++) {
+            double e = (double)cb->hi[a] - (double)cb->lo[a];
+            if (e > best) {
+                best = e;
+                axis = a;
+            }
+        }
+        if (axis >= 0)
+            sort_refs(refs, n, axis);
+        mid = n / 2;
+    }
+    isect_prim_ref *l = isect__alloc_array(c->alloc, mid, sizeof *l);
+    isect_prim_ref *r = isect__alloc_array(c->alloc, n - mid, sizeof *r);
+    if (!l || !r) {
+        isect__free(c->alloc, l);
+        isect__free(c->alloc, r);
+        c->oom = true;
+        return false;
+    }
+    memcpy(l, refs, mid * sizeof *l);
+    memcpy(r, refs + mid, (n - mid) * sizeof *r);
+    *L = l, *nl = mid, *R = r, *nr = n - mid;
+    return true;
+}
+
+/* Build the subtree of refs[0, n) (an owned array, freed here) at node
+ * `slot`, holding at most cap references. */
+static void build(sbvh_ctx *c, uint32_t slot, isect_prim_ref *refs, size_t n, size_t cap, unsigned level)
+{
+    bbox nb, cb;
+    bounds_of(refs, 0, n, &nb, &cb);
+    set_box(&c->nodes[slot], &nb);
+    c->nodes[slot].index = 0;
+    c->nodes[slot].count = 0;
+    bool any = false;
+    for (int a = 0; a < 3; a++)
+        any |= cb.hi[a] > cb.lo[a];
+    isect_prim_ref *L = NULL, *R = NULL;
+    size_t nl = 0, nr = 0;
+    bool split = false;
+    if (n <= 1 || ((!any || level >= ISECT_BVH_SAH_LEVELS) && n <= c->max_leaf)) {
+        make_leaf(c, slot, refs, n);
+        isect__free(c->alloc, refs);
+        return;
+    }
+    if (!any || level >= ISECT_BVH_SAH_LEVELS) {
+        split = do_object(c, refs, n, &cb, NULL, &L, &nl, &R, &nr);
+    } else {
+        obj_split o;
+        eval_object(refs, n, &cb, &o);
+        sp_split sp;
+        sp.axis = -1;
+        sp.cost = INFINITY;
+        if (o.axis >= 0 && cap > n && c->root_area > 0.0 && overlap_area(&o.lb, &o.rb) / c->root_area > ALPHA)
+            eval_spatial(c, refs, n, &nb, &sp);
+        const double best = sp.cost < o.cost ? sp.cost : o.cost;
+        const double area = box_area(&nb);
+        if (n <= c->max_leaf) {
+            double leaf_cost = SAH_ISECT * (double)n;
+            double split_cost = area > 0.0 && isfinite(best) ? SAH_TRAV + SAH_ISECT * best / area
+                                                               : SAH_TRAV + leaf_cost;
+            if (leaf_cost <= split_cost) {
+                make_leaf(c, slot, refs, n);
+                isect__free(c->alloc, refs);
+                return;
+            }
+        }
+        if (sp.axis >= 0 && sp.cost < o.cost)
+            split = do_spatial(c, refs, n, cap, &sp, &L, &nl, &R, &nr);
+        if (!split && !c->oom)
+            split = do_object(c, refs, n, &cb, o.axis >= 0 ? &o : NULL, &L, &nl, &R, &nr);
+    }
+    isect__free(c->alloc, refs);
+    if (!split) { /* out of memory: c->oom is set, the build fails */
+        c->nodes[slot].count = 1;
+        return;
+    }
+    uint32_t pair = new_pair(c);
+    if (!pair) {
+        isect__free(c->alloc, L);
+        isect__free(c->alloc, R);
+        c->nodes[slot].count = 1;
+        return;
+    }
+    c->nodes[slot].index = pair;
+    /* share the headroom in proportion to the children's sizes */
+    size_t total = nl + nr, extra = cap - total;
+    size_t cl = nl + (size_t)((double)extra * (double)nl / (double)total);
+    if (cl > cap - nr)
+        cl = cap - nr;
+    build(c, pair, L, nl, cl, level + 1);
+    build(c, pair + 1, R, nr, cap - cl, level + 1);
+}
+
+isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
+                                   size_t count, size_t max_refs, const isect_build_options *options,
+                                   bool leaf_copies)
+{
+    static const char *fn = "isect_scene_commit";
+    const isect_allocator *alloc = &s->alloc;
+    sbvh_ctx c;
+    memset(&c, 0, sizeof c);
+    c.s = s;
+    c.alloc = alloc;
+    c.max_leaf = bvh->max_leaf;
+    if (max_refs < count)
+        max_refs = count;
+    if (max_refs > ISECT_BVH_MAX_REFERENCES)
+        max_refs = ISECT_BVH_MAX_REFERENCES > count ? ISECT_BVH_MAX_REFERENCES : count;
+    c.node_cap = 2 * count + 2;
+    c.nodes = isect__alloc_array(alloc, c.node_cap, sizeof *c.nodes);
+    c.out_cap = count + count / 8 + 16;
+    c.out = isect__alloc_array(alloc, c.out_cap, sizeof *c.out);
+    if (!c.nodes || !c.out) {
+        isect__free(alloc, c.nodes);
+        isect__free(alloc, c.out);
+        isect__free(alloc, refs);
+        isect__free(alloc, bvh);
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
+    }
+    memset(&c.nodes[1], 0, sizeof c.nodes[1]);
+    c.node_used = 2;
+    bbox root, cb;
+    bounds_of(refs, 0, count, &root, &cb);
+    c.root_area = box_area(&root);
+    build(&c, 0, refs, count, max_refs, 1); /* frees refs */
+    isect_bvh_prim *prims = NULL;
+    if (!c.oom && leaf_copies) {
+        prims = isect__alloc_array(alloc, c.out_used, sizeof *prims);
+        c.oom = !prims;
+    }
+    if (c.oom) {
+        isect__free(alloc, c.nodes);
+        isect__free(alloc, c.out);
+        isect__free(alloc, bvh);
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
+    }
+    isect__bvh_finish(s, bvh, c.out, c.out_used, c.nodes, c.node_used, prims,
+                      isect__resolve_threads(options->threads));
+    return ISECT_OK;
+}

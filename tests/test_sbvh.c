@@ -1,0 +1,535 @@
+/*
+ * test_sbvh.c — spatial splits (ISECT_BUILD_HIGH, src/bvh_sbvh.c): HIGH
+ * scenes pass both validators (the binary tree's and the wide tree's), every
+ * query returns the reference scan's hit byte for byte (random triangle
+ * soups, long thin diagonal triangles, axis-aligned triangle grids lying on
+ * bin boundaries hit by rays along those planes, mixed with spheres and
+ * user boxes; every wide kernel and the binary traversal), the split budget
+ * bounds the reference count, a negative budget gives the plain tree, the
+ * build is the same for any thread count, the validator reports corrupted
+ * trees, and Crytek Sponza from the shared scenes (skipped without them).
+ * Sizes shrink with ISECT_TEST_SCALE.
+ */
+#define _POSIX_C_SOURCE 200809L /* setenv */
+#include "test_bvh_common.h"
+#include "wide.h"
+
+#include <zlib.h>
+
+static isect_build_options high_opts(float budget, unsigned leaf, unsigned threads)
+{
+    isect_build_options o = bvh_opts(ISECT_BUILD_HIGH, leaf, threads);
+    o.split_budget = budget;
+    return o;
+}
+
+/* long thin triangles along random diagonal directions across the cube */
+static void ts_diagonal(tscene *t, tu_rng *rng, size_t n, float len)
+{
+    float *v;
+    uint32_t *ix;
+    ts_add_mesh(t, 3 * n, n, &v, &ix);
+    for (size_t i = 0; i < n; i++) {
+        float c[3], d[3];
+        for (int k = 0; k < 3; k++)
+            c[k] = tu_range(rng, -1.0f, 1.0f);
+        tu_unit_vector(rng, d);
+        float *p = &v[9 * i];
+        for (int k = 0; k < 3; k++) {
+            p[k] = c[k] - 0.5f * len * d[k];
+            p[3 + k] = c[k] + 0.5f * len * d[k];
+            p[6 + k] = c[k] + tu_range(rng, -0.01f, 0.01f);
+        }
+        for (int j = 0; j < 3; j++)
+            ix[3 * i + j] = (uint32_t)(3 * i + j);
+    }
+}
+
+/* axis-aligned unit squares (two triangles each) in the planes x, y or z =
+ * k / 8 for k in 0..8 of [0,1]^3, corners on the grid of eighths: their
+ * planes are bin boundaries of the root (32 bins over [0,1]) */
+static void ts_axis_grid(tscene *t, tu_rng *rng, size_t quads)
+{
+    float *v;
+    uint32_t *ix;
+    ts_add_mesh(t, 4 * quads, 2 * quads, &v, &ix);
+    for (size_t q = 0; q < quads; q++) {
+        int axis = (int)(q % 3), u = (axis + 1) % 3, w = (axis + 2) % 3;
+        float plane = (float)(tu_next(rng) % 9) / 8.0f;
+        float u0 = (float)(tu_next(rng) % 8) / 8.0f, w0 = (float)(tu_next(rng) % 8) / 8.0f;
+        float size = (float)(1 + tu_next(rng) % 4) / 8.0f;
+        float *p = &v[12 * q];
+        for (int c = 0; c < 4; c++) {
+            p[3 * c + axis] = plane;
+            p[3 * c + u] = fminf(1.0f, u0 + ((c & 1) ? size : 0.0f));
+            p[3 * c + w] = fminf(1.0f, w0 + ((c & 2) ? size : 0.0f));
+        }
+        uint32_t b = (uint32_t)(4 * q);
+        uint32_t *f = &ix[6 * q];
+        f[0] = b, f[1] = b + 1, f[2] = b + 3, f[3] = b, f[4] = b + 3, f[5] = b + 2;
+    }
+}
+
+/* rays along the grid planes: axis-parallel rays whose origins lie on the
+ * eighths (and the 32nds) grid, exactly in the planes of the squares and of
+ * the root's bin boundaries; and rays aimed at corners and edge points */
+static void gen_plane_rays(tu_rng *rng, isect_ray *rays, size_t n, const tscene *t)
+{
+    for (size_t i = 0; i < n; i++) {
+        isect_ray *r = &rays[i];
+        int axis = (int)(tu_next(rng) % 3);
+        float den = (i % 2) ? 8.0f : 32.0f;
+        for (int k = 0; k < 3; k++) {
+            r->org[k] = (float)(tu_next(rng) % ((unsigned)den + 1)) / den;
+            r->dir[k] = 0.0f;
+        }
+        if (i % 3 == 0) {
+            /* in a plane, diagonal within it */
+            int u = (axis + 1) % 3;
+            r->org[u] = -0.5f;
+            r->dir[u] = 1.0f;
+            r->dir[(axis + 2) % 3] = tu_range(rng, -1.0f, 1.0f);
+        } else {
+            r->org[axis] = (i % 4 < 2) ? -0.5f : 1.5f;
+            r->dir[axis] = (i % 4 < 2) ? 1.0f : -1.0f;
+        }
+        if (i % 5 == 4 && t->mesh_count) {
+            /* towards a corner or an edge midpoint of a random triangle */
+            int m = (int)(tu_next(rng) % (unsigned)t->mesh_count);
+            const uint32_t *f = t->idx[m] + 3 * (tu_next(rng) % t->tcount[m]);
+            const float *a = t->verts[m] + 3 * f[0], *b = t->verts[m] + 3 * f[1];
+            for (int k = 0; k < 3; k++) {
+                float target = (i % 2) ? a[k] : 0.5f * (a[k] + b[k]);
+                r->org[k] = tu_range(rng, -1.5f, 2.5f);
+                r->dir[k] = target - r->org[k];
+            }
+        }
+        r->tmin = 0.0f;
+        r->tmax = INFINITY;
+    }
+}
+
+static size_t valid_count(const isect_scene_stats *st) { return st->primitive_count - st->invalid_primitive_count; }
+
+/* HIGH on scene t: both trees validated, every kernel and the binary
+ * traversal against the scan on the rays; returns the reference count */
+static size_t check_scene(const char *name, const tscene *t, const isect_ray *rays, size_t n)
+{
+    isect_build_options so = scan_opts();
+    isect_scene *scan = ts_build(t, &so);
+    answers ref = answers_of(scan, rays, n);
+    isect_scene_release(scan);
+    size_t refs = 0;
+    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
+    int variants = 1;
+    while (kernels[variants - 1])
+        variants++;
+    for (int v = 0; v < variants; v++) {
+        const bool binary = kernels[v] == NULL;
+        if (binary)
+            use_binary_traversal(true);
+        else
+            setenv("ISECT_KERNEL", kernels[v]->name, 1);
+        isect_build_options o = high_opts(0.0f, v % 2 ? 2 : 0, 1);
+        isect_scene *s = ts_build(t, &o);
+        use_binary_traversal(false);
+        char what[160];
+        snprintf(what, sizeof what, "%s HIGH %s%s", name, binary ? "binary" : kernels[v]->name,
+                 binary ? "" : " (wide)");
+        CHECK(binary == (s->wide == NULL));
+        check_valid(s, what);
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(s, &st));
+        CHECK(st.reference_count >= valid_count(&st));
+        CHECK(st.reference_count <= (size_t)(1.5 * (double)valid_count(&st)));
+        if (v == 0) {
+            refs = st.reference_count;
+            printf("%s: %zu primitives, %zu references (%.3f per primitive), SAH %.2f, depth %zu, %zu hits of %zu "
+                   "rays\n",
+                   name, valid_count(&st), st.reference_count,
+                   (double)st.reference_count / (double)(valid_count(&st) ? valid_count(&st) : 1), st.sah_cost,
+                   st.max_depth, answers_hits(&ref), n);
+        }
+        diff_answers(&ref, s, rays, what);
+        isect_scene_release(s);
+    }
+    answers_free(&ref);
+    return refs;
+}
+
+static void test_scenes(tu_rng *rng)
+{
+    const size_t nrays = tu_scaled(6000);
+    isect_ray *rays = malloc(nrays * sizeof *rays);
+    /* random soups, long thin diagonal triangles, axis-aligned grids,
+     * mixed with spheres and user boxes */
+    for (int kind = 0; kind < 6; kind++) {
+        tscene t = {0};
+        const char *name = "";
+        size_t n = tu_scaled(kind == 0 ? 3000 : 2000);
+        switch (kind) {
+        case 0: ts_soup(&t, rng, n, 0, 1.0f), name = "soup"; break;
+        case 1: ts_soup(&t, rng, n, 2, 1.0f), name = "thin slivers"; break;
+        case 2: ts_diagonal(&t, rng, n, 1.5f), name = "diagonal"; break;
+        case 3: ts_axis_grid(&t, rng, n / 2), name = "axis grid"; break;
+        case 4:
+            ts_diagonal(&t, rng, n, 1.0f);
+            ts_spheres(&t, 's', rng, n / 4, 0, 1.0f);
+            ts_boxes(&t, rng, n / 8, 1.0f);
+            ts_spheres(&t, 'u', rng, n / 8, 0, 1.0f);
+            name = "diagonal + spheres + user";
+            break;
+        default:
+            ts_axis_grid(&t, rng, n / 4);
+            ts_soup(&t, rng, n / 2, 0, 1.0f);
+            ts_spheres(&t, 's', rng, n / 4, 1, 0.5f);
+            name = "grid + soup + nested spheres";
+            break;
+        }
+        isect_build_options so = scan_opts();
+        isect_scene *scan = ts_build(&t, &so);
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(scan, &st));
+        isect_scene_release(scan);
+        const size_t third = nrays / 3;
+        gen_random_rays(rng, &st, rays, third); /* origins inside the scene too */
+        gen_camera_rays(rng, &st, rays + third, third);
+        gen_plane_rays(rng, rays + 2 * third, nrays - 2 * third, &t);
+        size_t refs = check_scene(name, &t, rays, nrays);
+        if (kind == 2 || kind == 4)
+            CHECK_MSG(refs > valid_count(&st) + valid_count(&st) / 20,
+                      "%s: spatial splits expected to duplicate references (%zu for %zu)", name, refs,
+                      valid_count(&st));
+        ts_free(&t);
+    }
+    free(rays);
+}
+
+/* budget: small vs large vs none; the tree the same for any thread count */
+static void test_budget(tu_rng *rng)
+{
+    tscene t = {0};
+    ts_diagonal(&t, rng, tu_scaled(4000), 1.5f);
+    const size_t n = t.tcount[0];
+    use_binary_traversal(true);
+    const float budgets[] = {1e-4f, 0.1f, 0.5f, 4.0f, INFINITY};
+    size_t prev = 0;
+    for (size_t i = 0; i < sizeof budgets / sizeof budgets[0]; i++) {
+        isect_build_options o = high_opts(budgets[i], 0, 1);
+        isect_scene *s = ts_build(&t, &o);
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(s, &st));
+        check_valid(s, "budget");
+        printf("budget %g: %zu references for %zu triangles, SAH %.2f\n", (double)budgets[i], st.reference_count,
+               n, st.sah_cost);
+        if (isfinite(budgets[i]))
+            CHECK(st.reference_count <= (size_t)((double)n * (1.0 + budgets[i])));
+        CHECK(st.reference_count >= prev);
+        if (i == 3)
+            CHECK(st.reference_count > prev); /* more budget is used on this scene */
+        prev = st.reference_count;
+        isect_scene_release(s);
+    }
+    /* no spatial splits: exactly the plain tree (the DEFAULT builder's code
+     * with HIGH's bins), one reference per primitive */
+    {
+        isect_build_options o = high_opts(-1.0f, 0, 1);
+        isect_scene *s = ts_build(&t, &o);
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(s, &st));
+        check_valid(s, "no spatial splits");
+        CHECK(st.reference_count == n);
+        isect_scene_release(s);
+        o = bvh_opts(ISECT_BUILD_DEFAULT, 0, 1);
+        s = ts_build(&t, &o);
+        CHECK_OK(isect_scene_get_stats(s, &st));
+        CHECK(st.reference_count == n);
+        isect_scene_release(s);
+    }
+    /* NaN budget: an invalid argument at commit */
+    {
+        isect_scene *s = NULL;
+        CHECK_OK(isect_scene_create(&s));
+        CHECK_OK(isect_scene_add_triangles(s, t.verts[0], t.vcount[0], 0, t.idx[0], t.tcount[0], 0, NULL));
+        isect_build_options o = high_opts(NAN, 0, 1);
+        CHECK_STATUS(isect_scene_commit(s, &o), ISECT_ERROR_INVALID_ARGUMENT);
+        CHECK(strstr(isect_last_error(), "split_budget") != NULL);
+        o.split_budget = 0.0f;
+        CHECK_OK(isect_scene_commit(s, &o)); /* the scene stays usable */
+        isect_scene_release(s);
+    }
+    /* determinism: the same nodes and leaf order for 1, 2 and 4 threads */
+    {
+        isect_build_options o = high_opts(0.0f, 0, 1);
+        isect_scene *a = ts_build(&t, &o);
+        for (unsigned th = 2; th <= 4; th *= 2) {
+            o.threads = th;
+            isect_scene *b = ts_build(&t, &o);
+            const struct isect_bvh *x = a->bvh, *y = b->bvh;
+            CHECK(x && y && x->node_count == y->node_count && x->prim_count == y->prim_count);
+            if (x && y && x->node_count == y->node_count && x->prim_count == y->prim_count) {
+                CHECK(memcmp(x->nodes, y->nodes, x->node_count * sizeof *x->nodes) == 0);
+                CHECK(memcmp(x->prims, y->prims, x->prim_count * sizeof *x->prims) == 0);
+            }
+            isect_scene_release(b);
+        }
+        isect_scene_release(a);
+    }
+    use_binary_traversal(false);
+    ts_free(&t);
+}
+
+/* the validator must see corrupted trees */
+static void test_corruption(tu_rng *rng)
+{
+    tscene t = {0};
+    ts_diagonal(&t, rng, 300, 1.5f);
+    ts_spheres(&t, 's', rng, 40, 0, 1.0f);
+    use_binary_traversal(true);
+    isect_build_options o = high_opts(0.0f, 0, 1);
+    isect_scene *s = ts_build(&t, &o);
+    use_binary_traversal(false);
+    check_valid(s, "before corruption");
+    struct isect_bvh *bvh = s->bvh;
+    CHECK(bvh != NULL && s->stats.reference_count > valid_count(&s->stats));
+    if (!bvh) {
+        isect_scene_release(s);
+        ts_free(&t);
+        return;
+    }
+    /* references per primitive */
+    size_t *refs_of = calloc(s->prim_count, sizeof *refs_of);
+    for (size_t i = 0; i < bvh->prim_count; i++)
+        refs_of[s->geoms[bvh->prims[i].geom_id].prim_offset + bvh->prims[i].prim_id]++;
+    char msg[256];
+    int tried_cut = 0, caught_cut = 0, tried_whole = 0, caught_whole = 0;
+    for (size_t ni = 0; ni < bvh->node_count; ni++) {
+        isect_bvh_node *n = &bvh->nodes[ni];
+        if (ni == 1 || !n->count)
+            continue;
+        bool all_cut = true, any_whole = false;
+        for (uint32_t i = n->index; i < n->index + n->count; i++) {
+            const isect_bvh_prim *p = &bvh->prims[i];
+            bool cut = refs_of[s->geoms[p->geom_id].prim_offset + p->prim_id] > 1;
+            all_cut &= cut;
+            any_whole |= !cut;
+        }
+        if (!all_cut && !any_whole)
+            continue;
+        /* shrink the leaf box to its centre (still inside its parent's) */
+        const isect_bvh_node saved = *n;
+        for (int k = 0; k < 3; k++)
+            n->lo[k] = n->hi[k] = 0.5f * saved.lo[k] + 0.5f * saved.hi[k];
+        isect_status st = isect__bvh_validate(s, msg, sizeof msg);
+        *n = saved;
+        if (all_cut) {
+            tried_cut++;
+            caught_cut += st != ISECT_OK && strstr(msg, "none of its") != NULL;
+        } else {
+            tried_whole++;
+            caught_whole += st != ISECT_OK;
+        }
+    }
+    printf("corrupted leaves: cut triangles only %d/%d reported by the coverage check, with whole primitives "
+           "%d/%d reported\n",
+           caught_cut, tried_cut, caught_whole, tried_whole);
+    CHECK(tried_cut > 0 && tried_whole > 0);
+    CHECK(caught_whole == tried_whole);
+    CHECK(caught_cut > 0 && 10 * caught_cut >= 9 * tried_cut);
+    check_valid(s, "restored");
+    /* a slightly shrunk box (one face moved in by a tenth) of the largest
+     * leaf of cut triangles */
+    {
+        size_t best = 0;
+        double best_area = -1.0;
+        for (size_t ni = 2; ni < bvh->node_count; ni++) {
+            const isect_bvh_node *n = &bvh->nodes[ni];
+            if (!n->count)
+                continue;
+            bool all_cut = true;
+            for (uint32_t i = n->index; i < n->index + n->count; i++)
+                all_cut &= refs_of[s->geoms[bvh->prims[i].geom_id].prim_offset + bvh->prims[i].prim_id] > 1;
+            double d0 = n->hi[0] - n->lo[0], d1 = n->hi[1] - n->lo[1], d2 = n->hi[2] - n->lo[2];
+            double a = d0 * d1 + d1 * d2 + d2 * d0;
+            if (all_cut && a > best_area)
+                best_area = a, best = ni;
+        }
+        CHECK(best >= 2);
+        if (best >= 2) {
+            isect_bvh_node *n = &bvh->nodes[best];
+            const isect_bvh_node saved = *n;
+            int caught = 0;
+            for (int k = 0; k < 6; k++) {
+                int a = k % 3;
+                float d = 0.1f * (saved.hi[a] - saved.lo[a]);
+                if (k < 3)
+                    n->lo[a] += d;
+                else
+                    n->hi[a] -= d;
+                caught += isect__bvh_validate(s, msg, sizeof msg) != ISECT_OK;
+                *n = saved;
+            }
+            printf("largest leaf of cut triangles: %d of 6 shrunk faces reported\n", caught);
+            CHECK(caught >= 1);
+        }
+    }
+    /* a primitive dropped: one reference renamed to another primitive */
+    {
+        isect_bvh_prim saved = bvh->prims[0];
+        uint32_t other = saved.prim_id == 0 ? 1 : 0;
+        bvh->prims[0].prim_id = other;
+        const isect_geometry *g = &s->geoms[saved.geom_id];
+        if (g->kind == ISECT_GEOM_TRIANGLES) {
+            const uint32_t *ix = isect__triangle(g, other);
+            for (int k = 0; k < 3; k++)
+                memcpy(&bvh->prims[0].v[3 * k], isect__vertex(g, ix[k]), 3 * sizeof(float));
+        } else {
+            memcpy(bvh->prims[0].v, isect__sphere(g, other), 4 * sizeof(float));
+        }
+        CHECK(isect__bvh_validate(s, msg, sizeof msg) != ISECT_OK);
+        bvh->prims[0] = saved;
+    }
+    /* the reference count in the stats must match the tree */
+    s->stats.reference_count++;
+    CHECK(isect__bvh_validate(s, msg, sizeof msg) != ISECT_OK);
+    s->stats.reference_count--;
+    check_valid(s, "restored again");
+    free(refs_of);
+    isect_scene_release(s);
+
+    /* the wide tree's validator: shrink a leaf slot of the wide root */
+    s = ts_build(&t, &o);
+    CHECK(s->wide != NULL);
+    check_valid(s, "wide before corruption");
+    if (s->wide) {
+        int tried = 0, caught = 0;
+        for (size_t ni = 0; ni < s->wide->node_count; ni++) {
+            isect_node8 *n = &s->wide->nodes[ni];
+            for (int i = 0; i < ISECT_WIDE; i++) {
+                if (n->child[i] == ISECT_CHILD_EMPTY || !(n->child[i] & ISECT_CHILD_LEAF))
+                    continue;
+                isect_node8 saved = *n;
+                n->lo_x[i] = n->hi_x[i] = 0.5f * saved.lo_x[i] + 0.5f * saved.hi_x[i];
+                n->lo_y[i] = n->hi_y[i] = 0.5f * saved.lo_y[i] + 0.5f * saved.hi_y[i];
+                n->lo_z[i] = n->hi_z[i] = 0.5f * saved.lo_z[i] + 0.5f * saved.hi_z[i];
+                tried++;
+                caught += isect__bvh_validate(s, msg, sizeof msg) != ISECT_OK;
+                *n = saved;
+            }
+        }
+        printf("wide tree: %d of %d shrunk leaves reported\n", caught, tried);
+        CHECK(tried > 0 && 10 * caught >= 9 * tried);
+        check_valid(s, "wide restored");
+    }
+    isect_scene_release(s);
+    ts_free(&t);
+}
+
+/* ------------------------------------------------------ shared scenes */
+
+static bool load_obj_gz(const char *path, tscene *t)
+{
+    gzFile f = gzopen(path, "rb");
+    if (!f)
+        return false;
+    size_t cv = 1024, ct = 1024, nv = 0, nt = 0;
+    float *v = malloc(3 * cv * sizeof *v);
+    uint32_t *ix = malloc(3 * ct * sizeof *ix);
+    char line[4096];
+    while (gzgets(f, line, sizeof line)) {
+        if (line[0] == 'v' && line[1] == ' ') {
+            if (nv == cv)
+                v = realloc(v, 3 * (cv *= 2) * sizeof *v);
+            if (sscanf(line + 2, "%f %f %f", &v[3 * nv], &v[3 * nv + 1], &v[3 * nv + 2]) == 3)
+                nv++;
+        } else if (line[0] == 'f' && line[1] == ' ') {
+            long idx[64];
+            int k = 0;
+            char *p = line + 2;
+            while (k < 64) {
+                char *e;
+                long x = strtol(p, &e, 10);
+                if (e == p)
+                    break;
+                idx[k++] = x < 0 ? (long)nv + x : x - 1;
+                p = e;
+                while (*p && *p != ' ' && *p != '\t' && *p != '\n')
+                    p++;
+            }
+            for (int i = 2; i < k; i++) {
+                if (nt == ct)
+                    ix = realloc(ix, 3 * (ct *= 2) * sizeof *ix);
+                ix[3 * nt] = (uint32_t)idx[0];
+                ix[3 * nt + 1] = (uint32_t)idx[i - 1];
+                ix[3 * nt + 2] = (uint32_t)idx[i];
+                nt++;
+            }
+        }
+    }
+    gzclose(f);
+    for (size_t i = 0; i < 3 * nt; i++)
+        if (ix[i] >= nv)
+            ix[i] = 0;
+    t->mesh_count = 1;
+    t->verts[0] = v, t->vcount[0] = nv, t->idx[0] = ix, t->tcount[0] = nt;
+    t->order[t->ngeoms++] = 't';
+    return nt > 0;
+}
+
+static void test_sponza(tu_rng *rng)
+{
+    const char *dir = tu_shared_dir();
+    if (!dir) {
+        printf("sponza: no shared directory, skipped\n");
+        return;
+    }
+    char path[4200];
+    snprintf(path, sizeof path, "%s/scenes/crytek_sponza.obj.gz", dir);
+    tscene t = {0};
+    if (!load_obj_gz(path, &t)) {
+        printf("%s: not readable, skipped\n", path);
+        ts_free(&t);
+        return;
+    }
+    isect_build_options so = scan_opts();
+    isect_scene *scan = ts_build(&t, &so);
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(scan, &st));
+    /* the scan is O(n) per ray: keep rays x triangles ~ 1e8 */
+    size_t n = tu_scaled((size_t)(5e7 / (double)(t.tcount[0] + 1)));
+    isect_ray *rays = malloc(n * sizeof *rays);
+    gen_camera_rays(rng, &st, rays, n / 2);
+    gen_random_rays(rng, &st, rays + n / 2, n - n / 2);
+    answers ref = answers_of(scan, rays, n);
+    isect_scene_release(scan);
+    for (int binary = 0; binary < 2; binary++) {
+        use_binary_traversal(binary);
+        isect_build_options o = high_opts(0.0f, 0, 0);
+        isect_scene *s = ts_build(&t, &o);
+        use_binary_traversal(false);
+        const char *what = binary ? "sponza HIGH binary" : "sponza HIGH wide";
+        check_valid(s, what);
+        isect_scene_stats bs;
+        CHECK_OK(isect_scene_get_stats(s, &bs));
+        printf("%s: %zu triangles, %zu references (%.3f), build %.0f ms, SAH %.2f, %zu rays vs scan (%zu hits)\n",
+               what, t.tcount[0], bs.reference_count, (double)bs.reference_count / (double)t.tcount[0],
+               1e3 * bs.build_seconds, bs.sah_cost, n, answers_hits(&ref));
+        CHECK(bs.reference_count > t.tcount[0]);
+        diff_answers(&ref, s, rays, what);
+        isect_scene_release(s);
+    }
+    answers_free(&ref);
+    free(rays);
+    ts_free(&t);
+}
+
+int main(void)
+{
+    tu_rng rng;
+    tu_seed(&rng, 0x5B7A, 3);
+    test_scenes(&rng);
+    test_budget(&rng);
+    test_corruption(&rng);
+    test_sponza(&rng);
+    return tu_finish("test_sbvh");
+}
