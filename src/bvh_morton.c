@@ -57,7 +57,7 @@ static uint32_t spread_bits10(uint32_t x)
 /* ------------------------------------------------------------- sorting */
 
 typedef struct sort_ctx {
-    isect_prim_ref *refs, *tmp_refs;
+    isect_prim_ref *refs, *tmp_refs; /* tmp_refs: one block with codes, tmp_codes and hist */
     uint32_t *codes, *tmp_codes;
     size_t n, chunk, chunks;
     bbox *cbox;          /* per chunk: centroid bounds */
@@ -396,21 +396,28 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
         if (c->chunk < CHUNK_MIN)
             c->chunk = CHUNK_MIN;
         c->chunks = (count + c->chunk - 1) / c->chunk;
-        c->codes = isect__alloc_array(alloc, count, sizeof *c->codes);
-        c->tmp_codes = isect__alloc_array(alloc, count, sizeof *c->tmp_codes);
-        c->tmp_refs = isect__alloc_array(alloc, count, sizeof *c->tmp_refs);
+        /* one block for the sorted references, both code arrays and the
+         * histograms: big blocks get huge pages (alloc.c), and a first touch
+         * of small pages is slow; the block is the references' array that
+         * the tree keeps, so the rest of it lives as long as the tree */
+        size_t hist_bytes = c->chunks * BUCKETS * sizeof *c->hist, bytes;
+        if (isect__mul_size(count, sizeof *c->tmp_refs + 2 * sizeof *c->codes, &bytes) &&
+            bytes <= SIZE_MAX - hist_bytes)
+            c->tmp_refs = isect__alloc(alloc, bytes + hist_bytes);
+        if (c->tmp_refs) {
+            c->codes = (uint32_t *)(c->tmp_refs + count);
+            c->tmp_codes = c->codes + count;
+            c->hist = (size_t *)(void *)(c->tmp_codes + count); /* 8-byte aligned: 40 count bytes before */
+        }
         c->cbox = isect__alloc_array(alloc, c->chunks, sizeof *c->cbox);
-        c->hist = isect__alloc_array(alloc, c->chunks * BUCKETS, sizeof *c->hist);
-        ok = c->codes && c->tmp_codes && c->tmp_refs && c->cbox && c->hist;
+        ok = c->tmp_refs && c->cbox;
     }
     if (ok) {
         morton_sort(c, threads);
         /* the sorted references and codes are in the tmp arrays */
         isect__free(alloc, c->refs);
-        isect__free(alloc, c->codes);
         refs = c->tmp_refs;
         c->refs = NULL;
-        c->codes = NULL;
         c->tmp_refs = NULL;
 
         m.refs = refs;
@@ -450,12 +457,9 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
     }
     if (!ok) {
         if (c) {
-            isect__free(alloc, c->codes);
-            isect__free(alloc, c->tmp_codes);
-            isect__free(alloc, c->tmp_refs);
-            isect__free(alloc, c->refs); /* the caller's refs, unless already swapped */
+            isect__free(alloc, c->tmp_refs); /* the block, unless it is refs already */
+            isect__free(alloc, c->refs);     /* the caller's refs, unless already freed */
             isect__free(alloc, c->cbox);
-            isect__free(alloc, c->hist);
             if (c->refs != refs)
                 isect__free(alloc, refs);
         } else {
@@ -497,9 +501,7 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
         }
         pos += used;
     }
-    isect__free(alloc, c->tmp_codes);
     isect__free(alloc, c->cbox);
-    isect__free(alloc, c->hist);
     isect__free(alloc, c);
     isect__free(alloc, m.top);
     isect__free(alloc, m.tasks);
