@@ -30,7 +30,16 @@
 /* 256 bytes, 64-byte aligned.  Empty slots have lo = +inf, hi = -inf, which
  * no slab test accepts.  For a leaf child, aux holds the numbers of its
  * triangle blocks (bits 0-7) and generic blocks (bits 8-15) that follow
- * each other from the first block. */
+ * each other from the first block, and its lane run (ISECT_AUX_*). */
+/* Leaf aux fields beyond the block counts: the first lane of the leaf's
+ * triangles in its first block, and their number (blocks are shared between
+ * leaves, see wide_build.c; the kernels test whole blocks and ignore these,
+ * the validator reads them). */
+#define ISECT_AUX_LANE_SHIFT 16
+#define ISECT_AUX_NTRI_SHIFT 19
+#define ISECT_AUX_LANE(aux) (((aux) >> ISECT_AUX_LANE_SHIFT) & 7u)
+#define ISECT_AUX_NTRI(aux) ((aux) >> ISECT_AUX_NTRI_SHIFT)
+
 typedef struct isect_node8 {
     float lo_x[8], hi_x[8], lo_y[8], hi_y[8], lo_z[8], hi_z[8];
     uint32_t child[8];
@@ -79,9 +88,11 @@ typedef struct isect_bvh2_view {
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w);
 void isect__wide_release(const isect_scene *s, isect_wide_bvh *w);
 /* Check the wide tree of a committed scene (the counterpart of
- * isect__bvh_validate): every valid primitive in exactly one block lane,
- * blocks of the right kind with exact corner copies, every primitive inside
- * its leaf's box, every child box inside its parent's, depth bounded. */
+ * isect__bvh_validate): every block lane either empty (no id, NaN corners)
+ * or in exactly one leaf's lane run, every valid primitive referenced once
+ * (or, with spatial splits, at least once and covered by its leaves' boxes),
+ * exact corner copies, every primitive inside its leaf's box, every child
+ * box inside its parent's, depth bounded. */
 isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t msg_size);
 /* The same for the binary tree of bvh_build.c. */
 struct isect_bvh;

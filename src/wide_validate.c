@@ -21,20 +21,39 @@ typedef struct ref_list {
     size_t n, cap;
 } ref_list;
 
-/* Check one leaf: its blocks hold the right kinds and exact corner copies;
- * records its primitives with the leaf box. */
+/* Check one leaf: its lanes hold the right kinds and exact corner copies,
+ * and no other leaf claimed them (blocks are shared: the leaf's triangles
+ * are lanes [lane, lane + ntri) from its first block on, its generic
+ * primitives whole blocks after those); records its primitives with the
+ * leaf box. */
 static isect_status check_leaf(const isect_scene *s, const isect_wide_bvh *w, uint32_t ref, uint32_t aux,
-                               const float lo[3], const float hi[3], ref_list *refs, char *msg, size_t size)
+                               const float lo[3], const float hi[3], ref_list *refs, uint8_t *claimed,
+                               char *msg, size_t size)
 {
-    uint32_t first = ref & ~ISECT_CHILD_LEAF, nt = aux & 0xFF, ng = (aux >> 8) & 0xFF;
+    const uint32_t first = ref & ~ISECT_CHILD_LEAF, nt = aux & 0xFF, ng = (aux >> 8) & 0xFF;
+    const uint32_t lane0 = ISECT_AUX_LANE(aux), ntri = ISECT_AUX_NTRI(aux);
     if ((size_t)first + nt + ng > w->block_count || nt + ng == 0)
         return isect__validate_fail(msg, size, "leaf blocks %u+%u+%u out of range", first, nt, ng);
+    if (nt != (lane0 + ntri + ISECT_WIDE - 1) / ISECT_WIDE || (nt == 0 && lane0 != 0))
+        return isect__validate_fail(msg, size, "leaf at block %u: %u triangles from lane %u in %u blocks", first,
+                                    ntri, lane0, nt);
     for (uint32_t k = 0; k < nt + ng; k++) {
         const isect_block8 *b = &w->blocks[first + k];
         for (int l = 0; l < ISECT_WIDE; l++) {
+            const uint32_t at = k * ISECT_WIDE + (uint32_t)l; /* lane index from the first block */
+            if (k < nt && (at < lane0 || at >= lane0 + ntri))
+                continue; /* another leaf's lane */
             uint32_t gid = b->geom_id[l], pid = b->prim_id[l];
-            if (gid == ISECT_INVALID_ID)
+            if (gid == ISECT_INVALID_ID) {
+                if (k < nt)
+                    return isect__validate_fail(msg, size, "block %u lane %d: empty lane inside a leaf's run",
+                                                first + k, l);
                 continue;
+            }
+            const size_t bit = (size_t)(first + k) * ISECT_WIDE + (size_t)l;
+            if (claimed[bit / 8] & (1u << (bit % 8)))
+                return isect__validate_fail(msg, size, "block %u lane %d: in two leaves", first + k, l);
+            claimed[bit / 8] |= (uint8_t)(1u << (bit % 8));
             if (gid >= s->geom_count || pid >= s->geoms[gid].prim_count || !s->geoms[gid].valid[pid])
                 return isect__validate_fail(msg, size, "block %u lane %d: bad primitive (%u, %u)", first + k, l, gid, pid);
             const isect_geometry *g = &s->geoms[gid];
@@ -61,6 +80,29 @@ static isect_status check_leaf(const isect_scene *s, const isect_wide_bvh *w, ui
     return ISECT_OK;
 }
 
+/* Every lane either belongs to exactly one leaf (checked in check_leaf and
+ * here: none left unclaimed) or is empty: no id and NaN corners, which no
+ * test accepts (the kernels test whole blocks). */
+static isect_status check_lanes(const isect_wide_bvh *w, const uint8_t *claimed, char *msg, size_t size)
+{
+    for (size_t b = 0; b < w->block_count; b++)
+        for (int l = 0; l < ISECT_WIDE; l++) {
+            const size_t bit = b * ISECT_WIDE + (size_t)l;
+            const bool mine = claimed[bit / 8] & (1u << (bit % 8));
+            const isect_block8 *bl = &w->blocks[b];
+            if (bl->geom_id[l] != ISECT_INVALID_ID) {
+                if (!mine)
+                    return isect__validate_fail(msg, size, "block %zu lane %d: in no leaf", b, l);
+                continue;
+            }
+            for (int c = 0; c < 3; c++)
+                for (int a = 0; a < 3; a++)
+                    if (!isnan(bl->v[c][a][l]))
+                        return isect__validate_fail(msg, size, "block %zu lane %d: empty lane with a corner", b, l);
+        }
+    return ISECT_OK;
+}
+
 isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
 {
     const isect_wide_bvh *w = s->wide;
@@ -69,9 +111,11 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
     ref_list refs = {NULL, NULL, 0, s->stats.reference_count};
     refs.prim = malloc((refs.cap ? refs.cap : 1) * sizeof *refs.prim);
     refs.box = malloc((refs.cap ? refs.cap : 1) * sizeof *refs.box);
-    if (!refs.prim || !refs.box) {
+    uint8_t *claimed = calloc(w->block_count + 1, 1); /* a bit per lane: 8 lanes a block */
+    if (!refs.prim || !refs.box || !claimed) {
         free(refs.prim);
         free(refs.box);
+        free(claimed);
         return isect__validate_fail(msg, size, "out of memory");
     }
     isect_status st = ISECT_OK;
@@ -98,7 +142,7 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
                 break;
             }
             if (ref & ISECT_CHILD_LEAF) {
-                st = check_leaf(s, w, ref, aux, lo, hi, &refs, msg, size);
+                st = check_leaf(s, w, ref, aux, lo, hi, &refs, claimed, msg, size);
                 continue;
             }
             if (ref >= w->node_count) {
@@ -126,6 +170,9 @@ isect_status isect__wide_validate(const isect_scene *s, char *msg, size_t size)
                 st = isect__validate_fail(msg, size, "node %u has %d children", ref, kids);
         }
     }
+    if (st == ISECT_OK)
+        st = check_lanes(w, claimed, msg, size);
+    free(claimed);
     /* every primitive referenced, inside (or, cut, covered by) its leaf boxes */
     if (st == ISECT_OK)
         st = isect__validate_references(s, refs.prim, (const float (*)[6])refs.box, refs.n, msg, size);
