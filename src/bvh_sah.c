@@ -544,110 +544,6 @@ static size_t partition(isect_prim_ref *refs, size_t begin, size_t end, const bi
     return partition_impl(refs, begin, end, bs, a, plane, sp, false);
 }
 
-/* Nodes of at most this many references are split exactly: every object
- * split of the centroid order on each axis is evaluated (no bins).  With
- * few references that is cheaper than clearing and sweeping one bin per
- * reference, and never a worse split. */
-#define SMALL_EXACT 16
-
-/* a small node's references: boxes, centroids and their order on each axis */
-typedef struct small_node {
-    v4 lo[SMALL_EXACT], hi[SMALL_EXACT], c[SMALL_EXACT];
-    uint8_t ord[3][SMALL_EXACT];
-} small_node;
-
-/* The exact split of a node of 2..SMALL_EXACT references with at least one
- * active axis and moderate extents (areas in float); the reference order
- * on an axis is by centroid coordinate, ties by position.  Returns false
- * (no split found: cannot happen) or sets *best; sn receives the
- * references and their orders. */
-static bool small_sweep(const isect_prim_ref *r, size_t n, const bool active[3], bool clamp,
-                        best_split *best, small_node *sn)
-{
-    float cen[3][SMALL_EXACT];
-    for (size_t i = 0; i < n; i++) {
-        sn->lo[i] = v4_load3(r[i].lo);
-        sn->hi[i] = v4_load3(r[i].hi);
-        sn->c[i] = centroid_of(sn->lo[i], sn->hi[i], clamp);
-        float c[4];
-        v4_store(c, sn->c[i]);
-        for (int a = 0; a < 3; a++)
-            cen[a][i] = c[a];
-    }
-    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
-    float best_cost = INFINITY;
-    size_t best_imb = SIZE_MAX;
-    best->axis = -1;
-    for (int a = 0; a < 3; a++) {
-        if (!active[a])
-            continue;
-        uint8_t *o = sn->ord[a];
-        const float *ca = cen[a];
-        for (size_t i = 0; i < n; i++) {
-            /* insertion sort, stable */
-            size_t k = i;
-            while (k > 0 && ca[o[k - 1]] > ca[i]) {
-                o[k] = o[k - 1];
-                k--;
-            }
-            o[k] = (uint8_t)i;
-        }
-        float right_cost[SMALL_EXACT];
-        v4 l = pinf, h = ninf;
-        for (size_t k = n - 1; k >= 1; k--) {
-            l = v4_min(l, sn->lo[o[k]]);
-            h = v4_max(h, sn->hi[o[k]]);
-            right_cost[k] = v4_half_area(v4_sub(h, l)) * (float)(n - k);
-        }
-        l = pinf;
-        h = ninf;
-        for (size_t k = 1; k < n; k++) {
-            l = v4_min(l, sn->lo[o[k - 1]]);
-            h = v4_max(h, sn->hi[o[k - 1]]);
-            float c = v4_half_area(v4_sub(h, l)) * (float)k + right_cost[k];
-            if (c <= best_cost) {
-                size_t imb = 2 * k > n ? 2 * k - n : n - 2 * k;
-                if (c < best_cost || imb < best_imb) {
-                    best_cost = c;
-                    best_imb = imb;
-                    best->axis = a;
-                    best->plane = (unsigned)k;
-                }
-            }
-        }
-    }
-    best->cost = best_cost;
-    return best->axis >= 0;
-}
-
-/* Reorder refs[begin, end) (n <= SMALL_EXACT) into the order of the best
- * split's axis and split it at begin + k, with the children's boxes. */
-static void small_partition(isect_prim_ref *refs, size_t begin, size_t end, const small_node *sn,
-                            const best_split *best, split *sp)
-{
-    const size_t n = end - begin, k = best->plane;
-    const uint8_t *ord = sn->ord[best->axis];
-    isect_prim_ref tmp[SMALL_EXACT];
-    memcpy(tmp, &refs[begin], n * sizeof *tmp);
-    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
-    v4 blo[2] = {pinf, pinf}, bhi[2] = {ninf, ninf}, clo[2] = {pinf, pinf}, chi[2] = {ninf, ninf};
-    for (size_t i = 0; i < n; i++) {
-        const unsigned o = ord[i];
-        refs[begin + i] = tmp[o];
-        const int side = i >= k;
-        blo[side] = v4_min(blo[side], sn->lo[o]);
-        bhi[side] = v4_max(bhi[side], sn->hi[o]);
-        clo[side] = v4_min(clo[side], sn->c[o]);
-        chi[side] = v4_max(chi[side], sn->c[o]);
-    }
-    sp->leaf = false;
-    sp->mid = begin + k;
-    v4_to_box(blo[0], bhi[0], &sp->lb);
-    v4_to_box(clo[0], chi[0], &sp->lc);
-    v4_to_box(blo[1], bhi[1], &sp->rb);
-    v4_to_box(clo[1], chi[1], &sp->rc);
-}
-
 /* Decide how to split node [begin, end) with bounds nb, centroid bounds cb
  * at `level` (the root is level 1), and partition the references
  * accordingly.  `parallel`: bin on several threads when the node is big. */
@@ -682,24 +578,6 @@ static split do_split(const build_ctx *ctx, binset *bins, size_t begin, size_t e
     for (int k = 0; k < 3; k++) {
         clamp |= !(nb->lo[k] >= -0.5f * FLT_MAX && nb->hi[k] <= 0.5f * FLT_MAX);
         in_float &= nb->hi[k] - nb->lo[k] <= FLOAT_AREA_MAX; /* false for NaN and infinities too */
-    }
-
-    if (n <= SMALL_EXACT && in_float) {
-        best_split best;
-        small_node sn;
-        if (small_sweep(ctx->refs + begin, n, bs.active, clamp, &best, &sn)) {
-            if (n <= ctx->max_leaf) {
-                const double area = box_area(nb);
-                double leaf_cost = SAH_ISECT * (double)n;
-                double split_cost = area > 0.0 ? SAH_TRAV + SAH_ISECT * 2.0 * best.cost / area : SAH_TRAV + leaf_cost;
-                if (leaf_cost <= split_cost) {
-                    sp.leaf = true;
-                    return sp;
-                }
-            }
-            small_partition(ctx->refs, begin, end, &sn, &best, &sp);
-            return sp;
-        }
     }
 
     unsigned nbins = ctx->bins;
@@ -762,11 +640,197 @@ static split do_split(const build_ctx *ctx, binset *bins, size_t begin, size_t e
 
 /* ------------------------------------------------------------ subtrees */
 
+/* Subtrees of at most this many references are built exactly: at each
+ * node every object split of the centroid order on each axis is evaluated
+ * (no bins).  With few references that is cheaper than clearing and
+ * sweeping one bin per reference, and never a worse split.  The subtree's
+ * references are loaded and sorted on each axis once; a child's orders are
+ * its parent's, filtered (so equal centroid coordinates keep the order
+ * they had at the subtree's root). */
+#define SMALL_EXACT 16
+
+typedef struct small_tree {
+    v4 lo[SMALL_EXACT], hi[SMALL_EXACT], c[SMALL_EXACT];
+    float cen[3][SMALL_EXACT];
+    isect_prim_ref ref[SMALL_EXACT];
+} small_tree;
+
+static void build_rec(const build_ctx *ctx, job *t, binset *bins, isect_bvh_node *node, size_t begin,
+                      size_t end, const bbox *nb, const bbox *cb, unsigned level);
+
+static void small_write(const build_ctx *ctx, const small_tree *st, const uint8_t *mem, size_t n, size_t pos)
+{
+    for (size_t i = 0; i < n; i++)
+        ctx->refs[pos + i] = st->ref[mem[i]];
+}
+
+/* The node of the references mem[0..n) (ord: the same, sorted on each
+ * axis) that go to refs[pos, pos + n). */
+static void small_rec(const build_ctx *ctx, job *t, binset *bins, const small_tree *st, isect_bvh_node *node,
+                      uint8_t ord[3][SMALL_EXACT], const uint8_t *mem, size_t n, size_t pos, unsigned level)
+{
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    v4 blo = pinf, bhi = ninf;
+    for (size_t i = 0; i < n; i++) {
+        blo = v4_min(blo, st->lo[mem[i]]);
+        bhi = v4_max(bhi, st->hi[mem[i]]);
+    }
+    bbox nb;
+    v4_to_box(blo, bhi, &nb);
+    set_box(node, &nb);
+    bool active[3], any = false;
+    for (int a = 0; a < 3; a++) {
+        active[a] = st->cen[a][ord[a][0]] < st->cen[a][ord[a][n - 1]];
+        any |= active[a];
+    }
+    if (n > 1 && (!any || level >= ISECT_BVH_SAH_LEVELS)) {
+        /* coincident centroids, or too deep: the general path (median splits) */
+        small_write(ctx, st, mem, n, pos);
+        bbox cb;
+        v4 clo = pinf, chi = ninf;
+        for (size_t i = 0; i < n; i++) {
+            clo = v4_min(clo, st->c[mem[i]]);
+            chi = v4_max(chi, st->c[mem[i]]);
+        }
+        v4_to_box(clo, chi, &cb);
+        build_rec(ctx, t, bins, node, pos, pos + n, &nb, &cb, level);
+        return;
+    }
+    best_split best = {-1, 0, INFINITY};
+    if (n > 1) {
+        float best_cost = INFINITY;
+        size_t best_imb = SIZE_MAX;
+        for (int a = 0; a < 3; a++) {
+            if (!active[a])
+                continue;
+            const uint8_t *o = ord[a];
+            float right_cost[SMALL_EXACT];
+            v4 l = pinf, h = ninf;
+            for (size_t k = n - 1; k >= 1; k--) {
+                l = v4_min(l, st->lo[o[k]]);
+                h = v4_max(h, st->hi[o[k]]);
+                right_cost[k] = v4_half_area(v4_sub(h, l)) * (float)(n - k);
+            }
+            l = pinf;
+            h = ninf;
+            for (size_t k = 1; k < n; k++) {
+                l = v4_min(l, st->lo[o[k - 1]]);
+                h = v4_max(h, st->hi[o[k - 1]]);
+                float c = v4_half_area(v4_sub(h, l)) * (float)k + right_cost[k];
+                if (c <= best_cost) {
+                    size_t imb = 2 * k > n ? 2 * k - n : n - 2 * k;
+                    if (c < best_cost || imb < best_imb) {
+                        best_cost = c;
+                        best_imb = imb;
+                        best.axis = a;
+                        best.plane = (unsigned)k;
+                    }
+                }
+            }
+        }
+        best.cost = best_cost;
+    }
+    bool leaf = best.axis < 0;
+    if (!leaf && n <= ctx->max_leaf) {
+        /* leaf if it is no more expensive than the best split */
+        const double area = box_area(&nb);
+        double leaf_cost = SAH_ISECT * (double)n;
+        double split_cost = area > 0.0 ? SAH_TRAV + SAH_ISECT * 2.0 * best.cost / area : SAH_TRAV + leaf_cost;
+        leaf = leaf_cost <= split_cost;
+    }
+    if (!leaf && t->used + 2 > t->cap) {
+        t->overflow = true; /* cannot happen: a subtree of m prims has at most m - 1 interior nodes */
+        leaf = true;
+    }
+    if (leaf) {
+        /* n > max_leaf cannot get here: n > 1 has a split (an active axis) */
+        small_write(ctx, st, mem, n, pos);
+        node->index = (uint32_t)pos;
+        node->count = (uint32_t)n;
+        return;
+    }
+    /* the children: prefix and suffix of the order on the split axis, and
+     * the other axes' orders filtered by side */
+    const size_t k = best.plane;
+    const uint8_t *split_ord = ord[best.axis];
+    bool right[SMALL_EXACT];
+    for (size_t i = 0; i < n; i++)
+        right[split_ord[i]] = i >= k;
+    uint8_t lord[3][SMALL_EXACT], rord[3][SMALL_EXACT];
+    uint8_t lmem[SMALL_EXACT], rmem[SMALL_EXACT];
+    memcpy(lmem, split_ord, k);
+    memcpy(rmem, split_ord + k, n - k);
+    for (int a = 0; a < 3; a++) {
+        size_t nl = 0, nr = 0;
+        for (size_t i = 0; i < n; i++) {
+            uint8_t id = ord[a][i];
+            if (right[id])
+                rord[a][nr++] = id;
+            else
+                lord[a][nl++] = id;
+        }
+    }
+    const size_t l = t->used;
+    t->used += 2;
+    node->index = (uint32_t)(t->base + l - 2); /* global, compacted later */
+    node->count = 0;
+    small_rec(ctx, t, bins, st, &t->out[l - 2], lord, lmem, k, pos, level + 1);
+    small_rec(ctx, t, bins, st, &t->out[l - 1], rord, rmem, n - k, pos + k, level + 1);
+}
+
+/* Build the subtree of refs[begin, end) (2..SMALL_EXACT references) into *node. */
+static void small_build(const build_ctx *ctx, job *t, binset *bins, isect_bvh_node *node, size_t begin,
+                        size_t end, bool clamp, unsigned level)
+{
+    small_tree st;
+    const size_t n = end - begin;
+    memcpy(st.ref, &ctx->refs[begin], n * sizeof *st.ref);
+    uint8_t ord[3][SMALL_EXACT], mem[SMALL_EXACT];
+    for (size_t i = 0; i < n; i++) {
+        st.lo[i] = v4_load3(st.ref[i].lo);
+        st.hi[i] = v4_load3(st.ref[i].hi);
+        st.c[i] = centroid_of(st.lo[i], st.hi[i], clamp);
+        float c[4];
+        v4_store(c, st.c[i]);
+        for (int a = 0; a < 3; a++)
+            st.cen[a][i] = c[a];
+        mem[i] = (uint8_t)i;
+    }
+    for (int a = 0; a < 3; a++) {
+        const float *ca = st.cen[a];
+        uint8_t *o = ord[a];
+        for (size_t i = 0; i < n; i++) {
+            /* insertion sort, stable */
+            size_t k = i;
+            while (k > 0 && ca[o[k - 1]] > ca[i]) {
+                o[k] = o[k - 1];
+                k--;
+            }
+            o[k] = (uint8_t)i;
+        }
+    }
+    small_rec(ctx, t, bins, &st, node, ord, mem, n, begin, level);
+}
+
 /* Serial subtree build of task t; *node is the node of [begin, end)
  * (t->root or one of t->out), which gets box nb. */
 static void build_rec(const build_ctx *ctx, job *t, binset *bins, isect_bvh_node *node, size_t begin,
                       size_t end, const bbox *nb, const bbox *cb, unsigned level)
 {
+    const size_t n = end - begin;
+    if (n >= 2 && n <= SMALL_EXACT && level < ISECT_BVH_SAH_LEVELS) {
+        /* the exact small path: moderate extents (areas in float) and some centroid extent */
+        bool in_float = true, clamp = false, any = false;
+        for (int k = 0; k < 3; k++) {
+            in_float &= nb->hi[k] - nb->lo[k] <= FLOAT_AREA_MAX;
+            clamp |= !(nb->lo[k] >= -0.5f * FLT_MAX && nb->hi[k] <= 0.5f * FLT_MAX);
+            any |= cb->hi[k] > cb->lo[k];
+        }
+        if (in_float && any) {
+            small_build(ctx, t, bins, node, begin, end, clamp, level);
+            return;
+        }
+    }
     set_box(node, nb);
     split sp = do_split(ctx, bins, begin, end, nb, cb, level, false);
     if (!sp.leaf && t->used + 2 > t->cap) {
