@@ -230,7 +230,9 @@ typedef struct isect_build_options {
      * fraction of the primitive count: the tree holds at most
      * (1 + split_budget) * primitives references.  0 = the default (0.5);
      * negative = no spatial splits (the plain binned SAH tree); NaN is an
-     * invalid argument; +INFINITY = no limit but the library's. */
+     * invalid argument; values above 3 (including +INFINITY) are taken
+     * as 3, since the builder reserves room for every reference it may
+     * make. */
     float split_budget;
 } isect_build_options;
 

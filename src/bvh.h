@@ -67,6 +67,8 @@ struct isect_bvh {
  * options leave it 0, and the cap on references whatever the budget (leaf
  * indices and node counts stay within 32 bits). */
 #define ISECT_BVH_DEFAULT_SPLIT_BUDGET 0.5f
+/* larger budgets are clamped to this (the builder reserves their room) */
+#define ISECT_BVH_MAX_SPLIT_BUDGET 3.0f
 #define ISECT_BVH_MAX_REFERENCES ((size_t)0x7FFFFFFF)
 
 /* Check the tree of a committed BVH scene: every valid primitive referenced

@@ -164,6 +164,8 @@ isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count
     if (options->quality == ISECT_BUILD_HIGH && !(options->split_budget < 0.0f)) {
         /* spatial splits: at most (1 + budget) * count references */
         double budget = options->split_budget > 0.0f ? options->split_budget : ISECT_BVH_DEFAULT_SPLIT_BUDGET;
+        if (budget > ISECT_BVH_MAX_SPLIT_BUDGET)
+            budget = ISECT_BVH_MAX_SPLIT_BUDGET;
         double limit = (double)count * (1.0 + budget);
         size_t max_refs = limit >= (double)ISECT_BVH_MAX_REFERENCES ? ISECT_BVH_MAX_REFERENCES : (size_t)limit;
         if (max_refs < count)

@@ -106,6 +106,11 @@ typedef struct sbvh_ctx {
     size_t out_used, out_cap;
     isect_bvh_node *nodes;
     size_t node_used, node_cap;
+    /* the references being split: a subtree allowed cap references owns
+     * pool[base, base + cap), its children the two parts of that range
+     * (so splitting allocates nothing); scratch holds a spatial split's
+     * output before it is placed */
+    isect_prim_ref *pool, *scratch;
     bool oom;
 } sbvh_ctx;
 
@@ -566,27 +571,21 @@ static void eval_spatial(const sbvh_ctx *c, const isect_prim_ref *refs, size_t n
     }
 }
 
-/* Perform spatial split sp of refs[0, n) into new arrays *L and *R (counts
- * *nl, *nr), with reference unsplitting.  false when out of memory, over
- * the cap, or when a side came out empty (the caller then splits by
- * objects); nothing is allocated then. */
+/* Perform spatial split sp of refs[0, n), with reference unsplitting: the
+ * left references go to c->scratch[0, *nl), the right ones to
+ * c->scratch[cap - *nr, cap) (*nl + *nr <= cap).  false when over the cap
+ * or when a side came out empty (the caller then splits by objects). */
 static bool do_spatial(sbvh_ctx *c, const isect_prim_ref *refs, size_t n, size_t cap, const sp_split *sp,
-                       isect_prim_ref **L, size_t *nl, isect_prim_ref **R, size_t *nr)
+                       size_t *nl, size_t *nr)
 {
     const int a = sp->axis;
     const double s = sp->lo + (double)sp->plane * sp->w, inv = 1.0 / sp->w;
     /* the paper's unsplitting compares against the binned children */
     const double al = box_area(&sp->lb), ar = box_area(&sp->rb);
     const double nL = (double)sp->nl, nR = (double)sp->nr;
-    /* each side gets at most one reference of each of the n */
-    isect_prim_ref *l = isect__alloc_array(c->alloc, n, sizeof *l);
-    isect_prim_ref *r = isect__alloc_array(c->alloc, n, sizeof *r);
-    if (!l || !r) {
-        isect__free(c->alloc, l);
-        isect__free(c->alloc, r);
-        c->oom = true;
-        return false;
-    }
+    /* left grows up from scratch[0], right down from scratch[cap - 1]; the
+     * budget test below keeps il + ir <= cap */
+    isect_prim_ref *l = c->scratch, *r = c->scratch + cap - 1;
     size_t il = 0, ir = 0;
     for (size_t i = 0; i < n; i++) {
         const isect_prim_ref *x = &refs[i];
@@ -636,30 +635,26 @@ static bool do_spatial(sbvh_ctx *c, const isect_prim_ref *refs, size_t n, size_t
             side = (x->hi[a] - s) > (s - x->lo[a]) ? 1 : -1; /* no budget left here: keep it whole */
         switch (side) {
         case -1: l[il++] = *x; break;
-        case 1: r[ir++] = *x; break;
+        case 1: *(r - ir++) = *x; break;
         case -2: l[il] = *x; set_ref_box(&l[il++], &lb); break;
-        case 2: r[ir] = *x; set_ref_box(&r[ir++], &rb); break;
+        case 2: *(r - ir) = *x; set_ref_box(r - ir++, &rb); break;
         default:
             l[il] = *x;
             set_ref_box(&l[il++], &lb);
-            r[ir] = *x;
-            set_ref_box(&r[ir++], &rb);
+            *(r - ir) = *x;
+            set_ref_box(r - ir++, &rb);
             break;
         }
     }
-    if (il == 0 || ir == 0 || il + ir > cap) {
-        isect__free(c->alloc, l);
-        isect__free(c->alloc, r);
+    if (il == 0 || ir == 0 || il + ir > cap)
         return false;
-    }
-    *L = l, *nl = il, *R = r, *nr = ir;
+    *nl = il, *nr = ir;
     return true;
 }
 
-/* Object split of refs[0, n) into new arrays: by the binned plane o, or the
- * median on the widest centroid axis (o == NULL). */
-static bool do_object(sbvh_ctx *c, isect_prim_ref *refs, size_t n, const bbox *cb, const obj_split *o,
-                      isect_prim_ref **L, size_t *nl, isect_prim_ref **R, size_t *nr)
+/* Object split of refs[0, n) in place: by the binned plane o, or the median
+ * on the widest centroid axis (o == NULL); returns the left count. */
+static size_t do_object(isect_prim_ref *refs, size_t n, const bbox *cb, const obj_split *o)
 {
     size_t mid;
     if (o) {
@@ -692,24 +687,14 @@ static bool do_object(sbvh_ctx *c, isect_prim_ref *refs, size_t n, const bbox *c
             sort_refs(refs, n, axis);
         mid = n / 2;
     }
-    isect_prim_ref *l = isect__alloc_array(c->alloc, mid, sizeof *l);
-    isect_prim_ref *r = isect__alloc_array(c->alloc, n - mid, sizeof *r);
-    if (!l || !r) {
-        isect__free(c->alloc, l);
-        isect__free(c->alloc, r);
-        c->oom = true;
-        return false;
-    }
-    memcpy(l, refs, mid * sizeof *l);
-    memcpy(r, refs + mid, (n - mid) * sizeof *r);
-    *L = l, *nl = mid, *R = r, *nr = n - mid;
-    return true;
+    return mid;
 }
 
-/* Build the subtree of refs[0, n) (an owned array, freed here) at node
- * `slot`, holding at most cap references. */
-static void build(sbvh_ctx *c, uint32_t slot, isect_prim_ref *refs, size_t n, size_t cap, unsigned level)
+/* Build the subtree of the n references at c->pool[base] at node `slot`;
+ * it may hold at most cap references, in c->pool[base, base + cap). */
+static void build(sbvh_ctx *c, uint32_t slot, size_t base, size_t n, size_t cap, unsigned level)
 {
+    isect_prim_ref *refs = c->pool + base;
     bbox nb, cb;
     bounds_of(refs, 0, n, &nb, &cb);
     set_box(&c->nodes[slot], &nb);
@@ -718,16 +703,14 @@ static void build(sbvh_ctx *c, uint32_t slot, isect_prim_ref *refs, size_t n, si
     bool any = false;
     for (int a = 0; a < 3; a++)
         any |= cb.hi[a] > cb.lo[a];
-    isect_prim_ref *L = NULL, *R = NULL;
     size_t nl = 0, nr = 0;
-    bool split = false;
+    bool spatial = false;
     if (n <= 1 || ((!any || level >= ISECT_BVH_SAH_LEVELS) && n <= c->max_leaf)) {
         make_leaf(c, slot, refs, n);
-        isect__free(c->alloc, refs);
         return;
     }
     if (!any || level >= ISECT_BVH_SAH_LEVELS) {
-        split = do_object(c, refs, n, &cb, NULL, &L, &nl, &R, &nr);
+        nl = do_object(refs, n, &cb, NULL);
     } else {
         obj_split o;
         eval_object(refs, n, &cb, &o);
@@ -744,25 +727,19 @@ static void build(sbvh_ctx *c, uint32_t slot, isect_prim_ref *refs, size_t n, si
                                                                : SAH_TRAV + leaf_cost;
             if (leaf_cost <= split_cost) {
                 make_leaf(c, slot, refs, n);
-                isect__free(c->alloc, refs);
                 return;
             }
         }
         if (sp.axis >= 0 && sp.cost < o.cost)
-            split = do_spatial(c, refs, n, cap, &sp, &L, &nl, &R, &nr);
-        if (!split && !c->oom)
-            split = do_object(c, refs, n, &cb, o.axis >= 0 ? &o : NULL, &L, &nl, &R, &nr);
+            spatial = do_spatial(c, refs, n, cap, &sp, &nl, &nr);
+        if (!spatial)
+            nl = do_object(refs, n, &cb, o.axis >= 0 ? &o : NULL);
     }
-    isect__free(c->alloc, refs);
-    if (!split) { /* out of memory: c->oom is set, the build fails */
-        c->nodes[slot].count = 1;
-        return;
-    }
+    if (!spatial)
+        nr = n - nl;
     uint32_t pair = new_pair(c);
     if (!pair) {
-        isect__free(c->alloc, L);
-        isect__free(c->alloc, R);
-        c->nodes[slot].count = 1;
+        c->nodes[slot].count = 1; /* out of memory: c->oom is set, the build fails */
         return;
     }
     c->nodes[slot].index = pair;
@@ -771,8 +748,16 @@ static void build(sbvh_ctx *c, uint32_t slot, isect_prim_ref *refs, size_t n, si
     size_t cl = nl + (size_t)((double)extra * (double)nl / (double)total);
     if (cl > cap - nr)
         cl = cap - nr;
-    build(c, pair, L, nl, cl, level + 1);
-    build(c, pair + 1, R, nr, cap - cl, level + 1);
+    /* the left part at base, the right part at base + cl */
+    if (spatial) {
+        memcpy(refs, c->scratch, nl * sizeof *refs);
+        for (size_t j = 0; j < nr; j++)
+            refs[cl + j] = c->scratch[cap - 1 - j];
+    } else if (cl != nl) {
+        memmove(refs + cl, refs + nl, nr * sizeof *refs);
+    }
+    build(c, pair, base, nl, cl, level + 1);
+    build(c, pair + 1, base + cl, nr, cap - cl, level + 1);
 }
 
 isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
@@ -794,19 +779,27 @@ isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_
     c.nodes = isect__alloc_array(alloc, c.node_cap, sizeof *c.nodes);
     c.out_cap = count + count / 8 + 16;
     c.out = isect__alloc_array(alloc, c.out_cap, sizeof *c.out);
-    if (!c.nodes || !c.out) {
+    c.pool = isect__alloc_array(alloc, max_refs, sizeof *c.pool);
+    c.scratch = isect__alloc_array(alloc, max_refs, sizeof *c.scratch);
+    if (!c.nodes || !c.out || !c.pool || !c.scratch) {
         isect__free(alloc, c.nodes);
         isect__free(alloc, c.out);
+        isect__free(alloc, c.pool);
+        isect__free(alloc, c.scratch);
         isect__free(alloc, refs);
         isect__free(alloc, bvh);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
     }
+    memcpy(c.pool, refs, count * sizeof *refs);
+    isect__free(alloc, refs);
     memset(&c.nodes[1], 0, sizeof c.nodes[1]);
     c.node_used = 2;
     bbox root, cb;
-    bounds_of(refs, 0, count, &root, &cb);
+    bounds_of(c.pool, 0, count, &root, &cb);
     c.root_area = box_area(&root);
-    build(&c, 0, refs, count, max_refs, 1); /* frees refs */
+    build(&c, 0, 0, count, max_refs, 1);
+    isect__free(alloc, c.pool);
+    isect__free(alloc, c.scratch);
     isect_bvh_prim *prims = NULL;
     if (!c.oom && leaf_copies) {
         prims = isect__alloc_array(alloc, c.out_used, sizeof *prims);
