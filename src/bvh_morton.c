@@ -21,9 +21,10 @@
  *   - the centroid bounds, then the codes with a histogram of their top 10
  *     bits, per chunk of references (a fixed chunking, whatever the thread
  *     count);
- *   - a stable scatter by those top bits (per-chunk offsets), then each of
- *     the 1024 buckets sorted on its own by the low 20 bits (two stable LSD
- *     passes of 10 bits; insertion sort for a short bucket): the order of a
+ *   - a stable scatter by those top bits (per-chunk offsets) into scratch
+ *     arrays, then each of the 1024 buckets sorted on its own by the low 20
+ *     bits back into the references' array (three stable LSD passes of 7,
+ *     7 and 6 bits, or insertion sort for a short bucket): the order of a
  *     stable sort of the whole array by code;
  *   - the top of the tree split by the calling thread down to ranges of at
  *     most task_max references, which are independent tasks, each writing
@@ -127,35 +128,35 @@ static void scatter_range(void *p, size_t first, size_t last)
     }
 }
 
-/* one stable counting pass on 10 bits at `shift`, [b, e) of src into dst */
+/* one stable counting pass on the `bits` bits at `shift` (<= 10), [b, e)
+ * of src into dst */
 static void lsd_pass(const uint32_t *src_c, const isect_prim_ref *src_r, uint32_t *dst_c, isect_prim_ref *dst_r,
-                     size_t b, size_t e, int shift)
+                     size_t b, size_t e, int shift, int bits)
 {
+    const uint32_t mask = (1u << bits) - 1;
     uint32_t count[1024];
-    memset(count, 0, sizeof count);
+    memset(count, 0, ((size_t)1 << bits) * sizeof *count);
     for (size_t i = b; i < e; i++)
-        count[(src_c[i] >> shift) & 0x3FF]++;
+        count[(src_c[i] >> shift) & mask]++;
     uint32_t sum = 0;
-    for (int k = 0; k < 1024; k++) {
+    for (uint32_t k = 0; k <= mask; k++) {
         uint32_t t = count[k];
         count[k] = sum;
         sum += t;
     }
     for (size_t i = b; i < e; i++) {
-        size_t at = b + count[(src_c[i] >> shift) & 0x3FF]++;
+        size_t at = b + count[(src_c[i] >> shift) & mask]++;
         dst_c[at] = src_c[i];
         dst_r[at] = src_r[i];
     }
 }
 
-/* sort each bucket (in tmp_*) by its low bits, stably; the result stays in tmp_* */
+/* sort each bucket (in tmp_*) by its low bits, stably, into the main arrays */
 static void bucket_range(void *p, size_t first, size_t last)
 {
     sort_ctx *c = p;
     for (size_t k = first; k < last; k++) {
         const size_t b = c->bucket_start[k], e = c->bucket_start[k + 1];
-        if (e - b <= 1)
-            continue;
         if (e - b <= SHORT_BUCKET) {
             for (size_t i = b + 1; i < e; i++) {
                 uint32_t code = c->tmp_codes[i];
@@ -169,16 +170,19 @@ static void bucket_range(void *p, size_t first, size_t last)
                 c->tmp_codes[j] = code;
                 c->tmp_refs[j] = r;
             }
+            memcpy(&c->codes[b], &c->tmp_codes[b], (e - b) * sizeof *c->codes);
+            memcpy(&c->refs[b], &c->tmp_refs[b], (e - b) * sizeof *c->refs);
             continue;
         }
-        /* bits 0-9 into the main arrays' range, bits 10-19 back */
-        lsd_pass(c->tmp_codes, c->tmp_refs, c->codes, c->refs, b, e, 0);
-        lsd_pass(c->codes, c->refs, c->tmp_codes, c->tmp_refs, b, e, 10);
+        /* bits 0-6 into the main arrays' range, 7-13 back, 14-19 into the main arrays */
+        lsd_pass(c->tmp_codes, c->tmp_refs, c->codes, c->refs, b, e, 0, 7);
+        lsd_pass(c->codes, c->refs, c->tmp_codes, c->tmp_refs, b, e, 7, 7);
+        lsd_pass(c->tmp_codes, c->tmp_refs, c->codes, c->refs, b, e, 14, 6);
     }
 }
 
-/* Sort the references by Morton code: afterwards c->tmp_refs and
- * c->tmp_codes hold them in order (c->refs, c->codes are scratch). */
+/* Sort the references by Morton code: afterwards c->refs and c->codes
+ * hold them in order (c->tmp_refs, c->tmp_codes are scratch). */
 static void morton_sort(sort_ctx *c, unsigned threads)
 {
     isect__parallel_for(c->chunks, 1, threads, centroid_bounds_range, c);
@@ -396,10 +400,9 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
         if (c->chunk < CHUNK_MIN)
             c->chunk = CHUNK_MIN;
         c->chunks = (count + c->chunk - 1) / c->chunk;
-        /* one block for the sorted references, both code arrays and the
-         * histograms: big blocks get huge pages (alloc.c), and a first touch
-         * of small pages is slow; the block is the references' array that
-         * the tree keeps, so the rest of it lives as long as the tree */
+        /* one block for the scratch references, both code arrays and the
+         * histograms: big blocks get huge pages (alloc.c), and a first
+         * touch of small pages is slow */
         size_t hist_bytes = c->chunks * BUCKETS * sizeof *c->hist, bytes;
         if (isect__mul_size(count, sizeof *c->tmp_refs + 2 * sizeof *c->codes, &bytes) &&
             bytes <= SIZE_MAX - hist_bytes)
@@ -414,14 +417,8 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
     }
     if (ok) {
         morton_sort(c, threads);
-        /* the sorted references and codes are in the tmp arrays */
-        isect__free(alloc, c->refs);
-        refs = c->tmp_refs;
-        c->refs = NULL;
-        c->tmp_refs = NULL;
-
         m.refs = refs;
-        m.codes = c->tmp_codes;
+        m.codes = c->codes;
         m.max_leaf = bvh->max_leaf;
         m.alloc = alloc;
         if (threads > 1) {
@@ -457,15 +454,11 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
     }
     if (!ok) {
         if (c) {
-            isect__free(alloc, c->tmp_refs); /* the block, unless it is refs already */
-            isect__free(alloc, c->refs);     /* the caller's refs, unless already freed */
+            isect__free(alloc, c->tmp_refs); /* the block */
             isect__free(alloc, c->cbox);
-            if (c->refs != refs)
-                isect__free(alloc, refs);
-        } else {
-            isect__free(alloc, refs);
         }
         isect__free(alloc, c);
+        isect__free(alloc, refs);
         isect__free(alloc, m.top);
         isect__free(alloc, m.tasks);
         isect__free(alloc, nodes);
@@ -501,6 +494,7 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
         }
         pos += used;
     }
+    isect__free(alloc, c->tmp_refs); /* the block: codes, scratch, histograms */
     isect__free(alloc, c->cbox);
     isect__free(alloc, c);
     isect__free(alloc, m.top);
