@@ -261,26 +261,29 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
     stack_entry stack[STACK_SIZE];
     int sp = 0;
     stack[sp++] = (stack_entry){w->root, w->root_aux, -INFINITY};
+    /* the cull limit of best->t, kept up to date by the leaf test */
+    float limit = isect__cull_limit(best->t);
+    __m256 tmax = _mm256_set1_ps(limit);
     while (sp > 0) {
         stack_entry e = stack[--sp];
-        if (e.tnear > isect__cull_limit(best->t))
+        if (e.tnear > limit)
             continue;
         /* descend through inner nodes, nearest child first */
         while (!(e.ref & ISECT_CHILD_LEAF)) {
             const isect_node8 *n = &w->nodes[e.ref];
             __m256 tn;
-            const __m256 tmax = _mm256_set1_ps(isect__cull_limit(best->t));
             unsigned mask = fast ? node_test_fast(n, &q, tmin, tmax, &tn) : node_test(n, &q, tmin, tmax, &tn);
             if (mask == 0)
                 goto next;
-            float tns[8];
-            _mm256_storeu_ps(tns, tn);
             int i = __builtin_ctz(mask);
             mask &= mask - 1;
             if (mask == 0) { /* one child: no stack traffic */
-                e = (stack_entry){n->child[i], n->aux[i], tns[i]};
+                e = (stack_entry){n->child[i], n->aux[i],
+                                  _mm256_cvtss_f32(_mm256_permutevar8x32_ps(tn, _mm256_set1_epi32(i)))};
                 continue;
             }
+            float tns[8];
+            _mm256_storeu_ps(tns, tn);
             /* several: push all, sorted so that the nearest ends on top */
             int base = sp;
             stack[sp++] = (stack_entry){n->child[i], n->aux[i], tns[i]};
@@ -302,6 +305,8 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
             leaf_triangles_intersect(bl, ntri, &q, tmin, best, &src);
             if (__builtin_expect(ngen != 0, 0) && leaf_generic_intersect(s, bl + ntri, ngen, r, best))
                 src = (best_source){NULL, 0};
+            limit = isect__cull_limit(best->t);
+            tmax = _mm256_set1_ps(limit);
         }
     next:;
     }
