@@ -26,11 +26,17 @@
  * says how n is represented as one child (0: a leaf of its blocks; k > 0:
  * a wide node whose first k slots go to n's left subtree, the others to its
  * right), how[i - 1] for i > 1 whether i slots are better spent splitting n
- * (k slots left, i - k right) than on n alone (0). */
+ * (k slots left, i - k right) than on n alone (0).  Only how is kept per
+ * node; a node's costs live on the recursion's stack until its parent has
+ * used them (the plan of a dragon is then 14 MB instead of 42 MB, and
+ * fresh memory is slow to touch). */
 typedef struct dp_entry {
-    float cost[ISECT_WIDE];
     uint8_t how[ISECT_WIDE];
 } dp_entry;
+
+typedef struct dp_cost {
+    float cost[ISECT_WIDE];
+} dp_cost;
 
 /*
  * Leaf blocks are shared: the triangles of a leaf occupy a run of lanes
@@ -134,11 +140,13 @@ static uint32_t blocks_for(uint32_t tris, uint32_t gens);
 #define C_BLOCK8 1.0f
 #define LEAF_MERGE_MAX (2 * ISECT_WIDE)
 
-/* Fill the counts and the plan of node's subtree (postorder). */
-static void plan_subtree(collapse *c, uint32_t node)
+/* Fill the counts and the plan of node's subtree (postorder) and return
+ * the node's costs. */
+static dp_cost plan_subtree(collapse *c, uint32_t node)
 {
     const isect_bvh2_view *v = c->v;
     dp_entry *e = &c->dp[node];
+    dp_cost out;
     float lo[3], hi[3];
     v->bounds(v->ctx, node, lo, hi);
     /* the area relative to the root's, in [0, 1]: finite float costs */
@@ -155,20 +163,19 @@ static void plan_subtree(collapse *c, uint32_t node)
         c->subtree_tris[node] = t;
         const float leaf = area * C_BLOCK8 * (float)blocks_for(t, n - t);
         for (int i = 0; i < ISECT_WIDE; i++) {
-            e->cost[i] = leaf;
+            out.cost[i] = leaf;
             e->how[i] = 0;
         }
-        return;
+        return out;
     }
     uint32_t l, r;
     v->children(v->ctx, node, &l, &r);
-    plan_subtree(c, l);
-    plan_subtree(c, r);
+    const dp_cost cl = plan_subtree(c, l), cr = plan_subtree(c, r);
+    const dp_cost *el = &cl, *er = &cr;
     const uint32_t n = c->subtree_count[l] + c->subtree_count[r];
     const uint32_t t = c->subtree_tris[l] + c->subtree_tris[r];
     c->subtree_count[node] = n;
     c->subtree_tris[node] = t;
-    const dp_entry *el = &c->dp[l], *er = &c->dp[r];
     /* as one wide node: the best division of its slots between l and r */
     float inner = INFINITY;
     int inner_k = 1;
@@ -183,23 +190,24 @@ static void plan_subtree(collapse *c, uint32_t node)
     const bool may_merge = n <= LEAF_MERGE_MAX;
     const float leaf = may_merge ? area * C_BLOCK8 * (float)blocks_for(t, n - t) : 0.0f;
     if (may_merge && leaf <= inner) {
-        e->cost[0] = leaf;
+        out.cost[0] = leaf;
         e->how[0] = 0;
     } else {
-        e->cost[0] = inner;
+        out.cost[0] = inner;
         e->how[0] = (uint8_t)inner_k;
     }
     for (int i = 2; i <= ISECT_WIDE; i++) {
-        e->cost[i - 1] = e->cost[0];
+        out.cost[i - 1] = out.cost[0];
         e->how[i - 1] = 0;
         for (int k = 1; k < i; k++) {
             float x = el->cost[k - 1] + er->cost[i - k - 1];
-            if (x < e->cost[i - 1]) {
-                e->cost[i - 1] = x;
+            if (x < out.cost[i - 1]) {
+                out.cost[i - 1] = x;
                 e->how[i - 1] = (uint8_t)k;
             }
         }
     }
+    return out;
 }
 
 typedef struct prim_id_pair {
@@ -437,7 +445,7 @@ isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, i
         free_plan(&c);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory (wide BVH)");
     }
-    plan_subtree(&c, v->root);
+    (void)plan_subtree(&c, v->root);
     size_t nodes = 0, bound = 0;
     plan(&c, v->root, &nodes, &bound);
     c.pk.next = isect__alloc_array(&s->alloc, bound ? bound : 1, sizeof(uint32_t));
