@@ -46,7 +46,7 @@ if(CMAKE_SCRIPT_MODE_FILE)
   expect_ok("${DIR}/good.obj"
             "vertices: +5 \\(4 used by triangles\\)" "triangles: +3\n"
             "bounds: +\\(0, 0, 0\\) \\.\\. \\(1, 1, 0\\)" "repeated corners: +1 "
-            "zero area \\(float\\): +1 " "load time:" "build time:" "accel bytes:"
+            "zero area \\(float\\): +1 " "load time:" "build time:" "accel bytes:" "references: +2 \\(1\\.000 "
             "nodes:" "max depth:" "max leaf size:" "SAH cost:")
   file(WRITE "${DIR}/good.ply"
        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"

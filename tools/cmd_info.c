@@ -192,6 +192,11 @@ int cmd_info(int argc, char **argv)
            stats.invalid_primitive_count);
     printf("accel bytes:         %zu (%.1f bytes per triangle)\n", stats.accel_bytes,
            prims ? (double)stats.accel_bytes / (double)prims : 0.0);
+    printf("references:          %zu (%.3f per valid primitive; > 1: spatial splits)\n",
+           stats.reference_count,
+           prims > stats.invalid_primitive_count
+               ? (double)stats.reference_count / (double)(prims - stats.invalid_primitive_count)
+               : 0.0);
     printf("nodes:               %zu (%zu leaves)\n", stats.node_count, stats.leaf_count);
     printf("max depth:           %zu\n", stats.max_depth);
     printf("max leaf size:       %zu\n", stats.max_leaf_primitives);
