@@ -105,10 +105,34 @@ typedef struct collapse {
     dp_entry *dp;            /* the collapse plan, per binary node */
     packer pk;
     double root_area;        /* the plan weighs areas relative to the root's */
+    /* the top of the tree stops at task subtrees (see isect__wide_build):
+     * task_mark[node] = task number + 1 at a task's root, else 0; NULL in
+     * a task's own context */
+    const uint32_t *task_mark;
+    const dp_cost *task_cost; /* the plan's costs of each task's root */
+    uint32_t task_max;        /* subtrees of at most this many primitives are tasks */
+    struct wtask *tasks;      /* the emission tasks, in DFS order */
+    size_t task_count, task_next;
+    size_t node_next;         /* the next wide node this context writes */
+    size_t block_base;        /* this context's blocks start here (pk counts from it) */
     int max_depth;
     bool too_deep;
     bool too_big_leaf; /* a leaf of more than LEAF_PRIMS_MAX primitives */
 } collapse;
+
+/* A subtree collapsed on its own (possibly on another thread) into its own
+ * ranges of the node and block arrays; its root reference goes to slot
+ * `slot` of top node `parent` (or is the tree's root: parent = NONE). */
+typedef struct wtask {
+    uint32_t node;     /* binary node */
+    int depth;
+    uint32_t parent, slot;
+    size_t nodes, bound, blocks; /* its wide nodes, block bound, blocks */
+    size_t node_base, block_base, next_base;
+    uint32_t ref, aux;
+    int max_depth;
+    bool too_deep, too_big_leaf;
+} wtask;
 
 /* Half the surface area of a box, in double on coordinates clamped to
  * +-FLT_MAX (finite even for huge or infinite user boxes). */
@@ -139,11 +163,15 @@ static uint32_t blocks_for(uint32_t tris, uint32_t gens);
 #define C_NODE8 1.0f
 #define C_BLOCK8 1.0f
 #define LEAF_MERGE_MAX (2 * ISECT_WIDE)
+/* subtrees of at most max(n / 32, this) primitives are collapsed as tasks */
+#define COLLAPSE_TASK_MIN 4096u
 
 /* Fill the counts and the plan of node's subtree (postorder) and return
  * the node's costs. */
 static dp_cost plan_subtree(collapse *c, uint32_t node)
 {
+    if (c->task_mark && c->task_mark[node])
+        return c->task_cost[c->task_mark[node] - 1]; /* planned by its task */
     const isect_bvh2_view *v = c->v;
     dp_entry *e = &c->dp[node];
     dp_cost out;
@@ -372,17 +400,15 @@ static uint32_t emit_leaf(collapse *c, uint32_t node, uint32_t *aux)
     uint32_t lane, fresh;
     const uint32_t first = leaf_place(c, nt, ng, &lane, &fresh);
     const uint32_t tb = (lane + nt + ISECT_WIDE - 1) / ISECT_WIDE, gb = (ng + ISECT_WIDE - 1) / ISECT_WIDE;
-    isect_block8 *bl = &c->w->blocks[first];
+    isect_block8 *bl = &c->w->blocks[c->block_base + first];
     for (uint32_t i = tb + gb - fresh; i < tb + gb; i++)
         clear_block(&bl[i]);
     for (uint32_t i = 0; i < nt; i++)
         fill_lane(c, &bl[(lane + i) / ISECT_WIDE], (int)((lane + i) % ISECT_WIDE), &tri[i]);
     for (uint32_t i = 0; i < ng; i++)
         fill_lane(c, &bl[tb + i / ISECT_WIDE], (int)(i % ISECT_WIDE), &gen[i]);
-    if (c->pk.count > c->w->block_count)
-        c->w->block_count = c->pk.count;
     *aux = tb | (gb << 8) | (lane << ISECT_AUX_LANE_SHIFT) | (nt << ISECT_AUX_NTRI_SHIFT);
-    return ISECT_CHILD_LEAF | first;
+    return ISECT_CHILD_LEAF | (uint32_t)(c->block_base + first);
 }
 
 static uint32_t emit(collapse *c, uint32_t node, int depth, uint32_t *aux)
@@ -395,7 +421,7 @@ static uint32_t emit(collapse *c, uint32_t node, int depth, uint32_t *aux)
         return emit_leaf(c, node, aux);
     uint32_t kids[ISECT_WIDE];
     int n = open_children(c, node, kids);
-    uint32_t index = (uint32_t)c->w->node_count++;
+    uint32_t index = (uint32_t)c->node_next++;
     isect_node8 *out = &c->w->nodes[index];
     for (int i = 0; i < ISECT_WIDE; i++) {
         out->lo_x[i] = out->lo_y[i] = out->lo_z[i] = INFINITY;
@@ -406,8 +432,15 @@ static uint32_t emit(collapse *c, uint32_t node, int depth, uint32_t *aux)
     for (int i = 0; i < n; i++) {
         float lo[3], hi[3];
         c->v->bounds(c->v->ctx, kids[i], lo, hi);
-        uint32_t a = 0;
-        uint32_t ref = emit(c, kids[i], depth + 1, &a);
+        uint32_t a = 0, ref = ISECT_CHILD_EMPTY;
+        if (c->task_mark && c->subtree_count[kids[i]] <= c->task_max) {
+            /* a task's subtree: its reference is filled in later */
+            wtask *t = &c->tasks[c->task_next++];
+            t->parent = index;
+            t->slot = (uint32_t)i;
+        } else {
+            ref = emit(c, kids[i], depth + 1, &a);
+        }
         out = &c->w->nodes[index];
         out->lo_x[i] = lo[0], out->lo_y[i] = lo[1], out->lo_z[i] = lo[2];
         out->hi_x[i] = hi[0], out->hi_y[i] = hi[1], out->hi_z[i] = hi[2];
@@ -418,12 +451,119 @@ static uint32_t emit(collapse *c, uint32_t node, int depth, uint32_t *aux)
     return index;
 }
 
+/* Primitives below each binary node (and, for task discovery, nothing
+ * else: the plan fills the triangle counts). */
+static uint32_t count_subtree(collapse *c, uint32_t node)
+{
+    uint32_t n;
+    if (c->v->is_leaf(c->v->ctx, node)) {
+        uint32_t first;
+        c->v->leaf_prims(c->v->ctx, node, &first, &n);
+    } else {
+        uint32_t l, r;
+        c->v->children(c->v->ctx, node, &l, &r);
+        n = count_subtree(c, l) + count_subtree(c, r);
+    }
+    c->subtree_count[node] = n;
+    return n;
+}
+
+/* The plan's tasks: maximal binary subtrees of at most task_max
+ * primitives, in DFS order (out may be NULL: count only). */
+static void find_plan_tasks(collapse *c, uint32_t node, uint32_t *out, size_t *n)
+{
+    if (c->subtree_count[node] <= c->task_max) {
+        if (out)
+            out[*n] = node;
+        ++*n;
+        return;
+    }
+    uint32_t l, r;
+    c->v->children(c->v->ctx, node, &l, &r);
+    find_plan_tasks(c, l, out, n);
+    find_plan_tasks(c, r, out, n);
+}
+
+/* The emission tasks: the wide children (or the root) of at most task_max
+ * primitives, in the order emit() meets them; *top counts the wide nodes
+ * above them.  out may be NULL: count only. */
+static void find_emit_tasks(collapse *c, uint32_t node, int depth, wtask *out, size_t *n, size_t *top)
+{
+    if (c->subtree_count[node] <= c->task_max) {
+        if (out) {
+            memset(&out[*n], 0, sizeof out[*n]);
+            out[*n].node = node;
+            out[*n].depth = depth;
+            out[*n].parent = PACK_NONE;
+        }
+        ++*n;
+        return;
+    }
+    uint32_t kids[ISECT_WIDE];
+    int k = open_children(c, node, kids); /* above task_max: never a leaf (those hold <= 16) */
+    ++*top;
+    for (int i = 0; i < k; i++)
+        find_emit_tasks(c, kids[i], depth + 1, out, n, top);
+}
+
+/* A task's own context: everything shared but its packer and its ranges. */
+static collapse task_context(const collapse *c, const wtask *t)
+{
+    collapse x = *c;
+    x.task_mark = NULL;
+    x.tasks = NULL;
+    x.pk.next = c->pk.next + t->next_base;
+    pack_reset(&x.pk);
+    x.node_next = t->node_base;
+    x.block_base = t->block_base;
+    x.max_depth = 0;
+    x.too_deep = x.too_big_leaf = false;
+    return x;
+}
+
+typedef struct collapse_job {
+    collapse *c;
+    const uint32_t *plan_roots;
+    dp_cost *plan_costs;
+    int phase; /* 0: plan, 1: count nodes and block bounds, 2: count blocks, 3: emit */
+} collapse_job;
+
+static void collapse_range(void *p, size_t begin, size_t end)
+{
+    collapse_job *job = p;
+    for (size_t i = begin; i < end; i++) {
+        if (job->phase == 0) {
+            collapse x = *job->c;
+            x.task_mark = NULL;
+            job->plan_costs[i] = plan_subtree(&x, job->plan_roots[i]);
+            continue;
+        }
+        wtask *t = &job->c->tasks[i];
+        if (job->phase == 1) {
+            plan(job->c, t->node, &t->nodes, &t->bound);
+        } else if (job->phase == 2) {
+            collapse x = task_context(job->c, t);
+            plan_blocks(&x, t->node);
+            t->blocks = x.pk.count;
+        } else {
+            collapse x = task_context(job->c, t);
+            t->ref = emit(&x, t->node, t->depth, &t->aux);
+            t->max_depth = x.max_depth;
+            t->too_deep = x.too_deep;
+            t->too_big_leaf = x.too_big_leaf;
+        }
+    }
+}
+
 static void free_plan(collapse *c)
 {
     isect__free(&c->s->alloc, c->subtree_count);
     isect__free(&c->s->alloc, c->subtree_tris);
     isect__free(&c->s->alloc, c->dp);
     isect__free(&c->s->alloc, c->pk.next);
+    isect__free(&c->s->alloc, (void *)c->task_mark);
+    isect__free(&c->s->alloc, (void *)c->task_cost);
+    isect__free(&c->s->alloc, c->tasks);
 }
 
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w)
@@ -432,39 +572,118 @@ isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, i
     w->root = ISECT_CHILD_EMPTY;
     if (v->node_count == 0)
         return ISECT_OK;
-    collapse c = {s, v, w, NULL, NULL, NULL, {NULL, {0}, 0}, 0.0, 0, false, false};
+    collapse c;
+    memset(&c, 0, sizeof c);
+    c.s = s, c.v = v, c.w = w;
     {
         float lo[3], hi[3];
         v->bounds(v->ctx, v->root, lo, hi);
         c.root_area = half_area(lo, hi);
     }
-    c.subtree_count = isect__alloc_array(&s->alloc, v->node_count, sizeof(uint32_t));
-    c.subtree_tris = isect__alloc_array(&s->alloc, v->node_count, sizeof(uint32_t));
-    c.dp = isect__alloc_array(&s->alloc, v->node_count, sizeof(dp_entry));
-    if (!c.subtree_count || !c.subtree_tris || !c.dp) {
+    const isect_allocator *al = &s->alloc;
+    const char *oom = "isect_scene_commit: out of memory (wide BVH)";
+    c.subtree_count = isect__alloc_array(al, v->node_count, sizeof(uint32_t));
+    c.subtree_tris = isect__alloc_array(al, v->node_count, sizeof(uint32_t));
+    c.dp = isect__alloc_array(al, v->node_count, sizeof(dp_entry));
+    uint32_t *mark = isect__alloc_array(al, v->node_count, sizeof(uint32_t));
+    c.task_mark = mark;
+    if (!c.subtree_count || !c.subtree_tris || !c.dp || !mark) {
         free_plan(&c);
-        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory (wide BVH)");
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s", oom);
     }
-    (void)plan_subtree(&c, v->root);
-    size_t nodes = 0, bound = 0;
-    plan(&c, v->root, &nodes, &bound);
-    c.pk.next = isect__alloc_array(&s->alloc, bound ? bound : 1, sizeof(uint32_t));
+    /*
+     * Parallel collapse: subtrees of at most task_max primitives are
+     * planned, counted and emitted as independent tasks (each into its own
+     * ranges of the arrays, with its own packer); the calling thread does
+     * the top above them and links the tasks' roots in.  The tasks depend on
+     * the tree only, never on the thread count, so the wide tree is the
+     * same for any number of threads.
+     */
+    const size_t total = count_subtree(&c, v->root);
+    c.task_max = (uint32_t)(total / 32 > COLLAPSE_TASK_MIN ? total / 32 : COLLAPSE_TASK_MIN);
+    const unsigned threads = isect__resolve_threads(s->options.threads);
+    size_t np = 0;
+    find_plan_tasks(&c, v->root, NULL, &np);
+    uint32_t *plan_roots = isect__alloc_array(al, np, sizeof(uint32_t));
+    dp_cost *plan_costs = isect__alloc_array(al, np, sizeof(dp_cost));
+    if (!plan_roots || !plan_costs) {
+        isect__free(al, plan_roots);
+        isect__free(al, plan_costs);
+        free_plan(&c);
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s", oom);
+    }
+    np = 0;
+    find_plan_tasks(&c, v->root, plan_roots, &np);
+    memset(mark, 0, v->node_count * sizeof *mark);
+    for (size_t i = 0; i < np; i++)
+        mark[plan_roots[i]] = (uint32_t)i + 1;
+    collapse_job job = {&c, plan_roots, plan_costs, 0};
+    isect__parallel_for(np, 1, threads, collapse_range, &job);
+    c.task_cost = plan_costs;
+    (void)plan_subtree(&c, v->root); /* the top, above the tasks */
+    isect__free(al, plan_roots);
+
+    size_t top = 0, nt = 0;
+    find_emit_tasks(&c, v->root, 0, NULL, &nt, &top);
+    c.tasks = isect__alloc_array(al, nt, sizeof(wtask));
+    if (!c.tasks) {
+        free_plan(&c);
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s", oom);
+    }
+    c.task_count = nt;
+    nt = top = 0;
+    find_emit_tasks(&c, v->root, 0, c.tasks, &nt, &top);
+    job.phase = 1;
+    isect__parallel_for(c.task_count, 1, threads, collapse_range, &job);
+    size_t bound = 0;
+    for (size_t i = 0; i < c.task_count; i++) {
+        c.tasks[i].next_base = bound;
+        bound += c.tasks[i].bound;
+    }
+    c.pk.next = isect__alloc_array(al, bound ? bound : 1, sizeof(uint32_t));
     if (!c.pk.next) {
         free_plan(&c);
-        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory (wide BVH)");
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s", oom);
     }
-    pack_reset(&c.pk);
-    plan_blocks(&c, v->root);
-    const size_t blocks = c.pk.count;
-    pack_reset(&c.pk);
-    w->nodes = isect__alloc_array(&s->alloc, nodes ? nodes : 1, sizeof(isect_node8));
-    w->blocks = isect__alloc_array(&s->alloc, blocks ? blocks : 1, sizeof(isect_block8));
+    job.phase = 2;
+    isect__parallel_for(c.task_count, 1, threads, collapse_range, &job);
+    size_t nodes = top, blocks = 0;
+    for (size_t i = 0; i < c.task_count; i++) {
+        c.tasks[i].node_base = nodes;
+        c.tasks[i].block_base = blocks;
+        nodes += c.tasks[i].nodes;
+        blocks += c.tasks[i].blocks;
+    }
+    w->nodes = isect__alloc_array(al, nodes ? nodes : 1, sizeof(isect_node8));
+    w->blocks = isect__alloc_array(al, blocks ? blocks : 1, sizeof(isect_block8));
     if (!w->nodes || !w->blocks) {
         free_plan(&c);
         isect__wide_release(s, w);
-        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory (wide BVH)");
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s", oom);
     }
-    w->root = emit(&c, v->root, 0, &w->root_aux);
+    w->node_count = nodes;
+    w->block_count = blocks;
+    /* the top (task roots left empty), then the tasks, then the links */
+    if (c.subtree_count[v->root] > c.task_max) {
+        c.node_next = 0;
+        c.task_next = 0;
+        w->root = emit(&c, v->root, 0, &w->root_aux);
+    }
+    job.phase = 3;
+    isect__parallel_for(c.task_count, 1, threads, collapse_range, &job);
+    for (size_t i = 0; i < c.task_count; i++) {
+        const wtask *t = &c.tasks[i];
+        if (t->parent == PACK_NONE) {
+            w->root = t->ref;
+            w->root_aux = t->aux;
+        } else {
+            w->nodes[t->parent].child[t->slot] = t->ref;
+            w->nodes[t->parent].aux[t->slot] = t->aux;
+        }
+        c.max_depth = t->max_depth > c.max_depth ? t->max_depth : c.max_depth;
+        c.too_deep |= t->too_deep;
+        c.too_big_leaf |= t->too_big_leaf;
+    }
     v->bounds(v->ctx, v->root, w->root_lo, w->root_hi);
     w->max_abs = 0.0f;
     for (int i = 0; i < 3; i++)

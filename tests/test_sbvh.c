@@ -196,8 +196,10 @@ static void test_scenes(tu_rng *rng)
         gen_camera_rays(rng, &st, rays + third, third);
         gen_plane_rays(rng, rays + 2 * third, nrays - 2 * third, &t);
         size_t refs = check_scene(name, &t, rays, nrays);
+        /* long diagonal triangles: spatial splits must duplicate some
+         * references (about 3% at ISECT_TEST_SCALE 0.25, 6% at 1) */
         if (kind == 2 || kind == 4)
-            CHECK_MSG(refs > valid_count(&st) + valid_count(&st) / 20,
+            CHECK_MSG(refs > valid_count(&st) + valid_count(&st) / 50,
                       "%s: spatial splits expected to duplicate references (%zu for %zu)", name, refs,
                       valid_count(&st));
         ts_free(&t);

@@ -306,6 +306,49 @@ static bool load_obj_gz(const char *path, scene_data *d)
     return d->nt > 0;
 }
 
+/* The collapse runs subtrees as tasks on the build threads: the wide tree
+ * must be byte for byte the same for every thread count and quality. */
+static void same_tree_any_threads(tu_rng *rng)
+{
+    scene_data d = {0};
+    make_triangles(&d, rng, tu_scaled(60000), DIST_CLUSTERED);
+    make_spheres(&d, rng, 300, false);
+    static const isect_build_quality qs[] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_FAST, ISECT_BUILD_HIGH};
+    for (int qi = 0; qi < 3; qi++) {
+        isect_scene *ref = NULL;
+        for (unsigned th = 1; th <= 3; th++) {
+            isect_scene *s;
+            CHECK_OK(isect_scene_create(&s));
+            CHECK_OK(isect_scene_add_triangles(s, d.verts, d.nv, 0, d.tris, d.nt, 0, NULL));
+            CHECK_OK(isect_scene_add_spheres(s, d.spheres, d.ns, 0, 0, NULL));
+            isect_build_options o;
+            isect_build_options_init(&o);
+            o.quality = qs[qi];
+            o.threads = th;
+            CHECK_OK(isect_scene_commit(s, &o));
+            char msg[256];
+            CHECK_MSG(isect__wide_validate(s, msg, sizeof msg) == ISECT_OK, "quality %d, %u threads: %s",
+                      (int)qs[qi], th, msg);
+            if (!ref) {
+                ref = s;
+                continue;
+            }
+            const isect_wide_bvh *a = ref->wide, *b = s->wide;
+            bool same = a->node_count == b->node_count && a->block_count == b->block_count &&
+                        a->root == b->root && a->root_aux == b->root_aux &&
+                        memcmp(a->nodes, b->nodes, a->node_count * sizeof *a->nodes) == 0 &&
+                        memcmp(a->blocks, b->blocks, a->block_count * sizeof *a->blocks) == 0;
+            CHECK_MSG(same, "quality %d: the wide tree built on %u threads differs from 1 thread's",
+                      (int)qs[qi], th);
+            isect_scene_release(s);
+        }
+        printf("quality %d: %zu wide nodes, %zu blocks, the same on 1-3 build threads\n", (int)qs[qi],
+               ref->wide->node_count, ref->wide->block_count);
+        isect_scene_release(ref);
+    }
+    free_data(&d);
+}
+
 int main(void)
 {
     const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
@@ -340,6 +383,7 @@ int main(void)
         free_data(&d);
         free_data(&user);
     }
+    same_tree_any_threads(&rng);
     const char *shared = tu_shared_dir();
     if (shared) {
         char path[4096];
