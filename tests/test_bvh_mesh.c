@@ -5,59 +5,11 @@
  * tree; camera rays from several viewpoints and random rays, a subset of
  * them against the scan (byte-identical hits, equal any-hit), all of them
  * across the BVH variants (which must agree with each other just as
- * exactly).  A tiny gzipped-OBJ reader (v/f lines) lives here.
+ * exactly).  The meshes are read by tu_load_obj_gz (testutil_obj.c).
  */
 #define _POSIX_C_SOURCE 200809L
 #include "test_bvh_common.h"
 
-#include <zlib.h>
-
-static bool load_obj_gz(const char *path, float **vo, size_t *nvo, uint32_t **io, size_t *nto)
-{
-    gzFile f = gzopen(path, "rb");
-    if (!f)
-        return false;
-    size_t cv = 1024, ct = 1024, nv = 0, nt = 0;
-    float *v = malloc(3 * cv * sizeof *v);
-    uint32_t *ix = malloc(3 * ct * sizeof *ix);
-    char line[4096];
-    while (gzgets(f, line, sizeof line)) {
-        if (line[0] == 'v' && line[1] == ' ') {
-            if (nv == cv)
-                v = realloc(v, 3 * (cv *= 2) * sizeof *v);
-            if (sscanf(line + 2, "%f %f %f", &v[3 * nv], &v[3 * nv + 1], &v[3 * nv + 2]) == 3)
-                nv++;
-        } else if (line[0] == 'f' && line[1] == ' ') {
-            long idx[64];
-            int k = 0;
-            char *s = line + 2;
-            while (k < 64) {
-                char *e;
-                long x = strtol(s, &e, 10);
-                if (e == s)
-                    break;
-                idx[k++] = x < 0 ? (long)nv + x : x - 1;
-                s = e;
-                while (*s && *s != ' ' && *s != '\t' && *s != '\n')
-                    s++;
-            }
-            for (int i = 2; i < k; i++) {
-                if (nt == ct)
-                    ix = realloc(ix, 3 * (ct *= 2) * sizeof *ix);
-                ix[3 * nt] = (uint32_t)idx[0];
-                ix[3 * nt + 1] = (uint32_t)idx[i - 1];
-                ix[3 * nt + 2] = (uint32_t)idx[i];
-                nt++;
-            }
-        }
-    }
-    gzclose(f);
-    for (size_t i = 0; i < 3 * nt; i++)
-        if (ix[i] >= nv)
-            ix[i] = 0;
-    *vo = v, *nvo = nv, *io = ix, *nto = nt;
-    return nt > 0;
-}
 
 static void test_mesh(const char *dir, const char *file, tu_rng *rng)
 {
@@ -67,7 +19,7 @@ static void test_mesh(const char *dir, const char *file, tu_rng *rng)
     float *v;
     uint32_t *ix;
     size_t nv, nt;
-    if (!load_obj_gz(path, &v, &nv, &ix, &nt)) {
+    if (!tu_load_obj_gz(path, &v, &nv, &ix, &nt)) {
         printf("%s: not readable, skipped\n", path);
         return;
     }

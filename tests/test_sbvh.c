@@ -14,7 +14,6 @@
 #include "test_bvh_common.h"
 #include "wide.h"
 
-#include <zlib.h>
 
 static isect_build_options high_opts(float budget, unsigned leaf, unsigned threads)
 {
@@ -431,51 +430,15 @@ static void test_corruption(tu_rng *rng)
 
 static bool load_obj_gz(const char *path, tscene *t)
 {
-    gzFile f = gzopen(path, "rb");
-    if (!f)
+    float *v;
+    uint32_t *ix;
+    size_t nv, nt;
+    if (!tu_load_obj_gz(path, &v, &nv, &ix, &nt))
         return false;
-    size_t cv = 1024, ct = 1024, nv = 0, nt = 0;
-    float *v = malloc(3 * cv * sizeof *v);
-    uint32_t *ix = malloc(3 * ct * sizeof *ix);
-    char line[4096];
-    while (gzgets(f, line, sizeof line)) {
-        if (line[0] == 'v' && line[1] == ' ') {
-            if (nv == cv)
-                v = realloc(v, 3 * (cv *= 2) * sizeof *v);
-            if (sscanf(line + 2, "%f %f %f", &v[3 * nv], &v[3 * nv + 1], &v[3 * nv + 2]) == 3)
-                nv++;
-        } else if (line[0] == 'f' && line[1] == ' ') {
-            long idx[64];
-            int k = 0;
-            char *p = line + 2;
-            while (k < 64) {
-                char *e;
-                long x = strtol(p, &e, 10);
-                if (e == p)
-                    break;
-                idx[k++] = x < 0 ? (long)nv + x : x - 1;
-                p = e;
-                while (*p && *p != ' ' && *p != '\t' && *p != '\n')
-                    p++;
-            }
-            for (int i = 2; i < k; i++) {
-                if (nt == ct)
-                    ix = realloc(ix, 3 * (ct *= 2) * sizeof *ix);
-                ix[3 * nt] = (uint32_t)idx[0];
-                ix[3 * nt + 1] = (uint32_t)idx[i - 1];
-                ix[3 * nt + 2] = (uint32_t)idx[i];
-                nt++;
-            }
-        }
-    }
-    gzclose(f);
-    for (size_t i = 0; i < 3 * nt; i++)
-        if (ix[i] >= nv)
-            ix[i] = 0;
     t->mesh_count = 1;
     t->verts[0] = v, t->vcount[0] = nv, t->idx[0] = ix, t->tcount[0] = nt;
     t->order[t->ngeoms++] = 't';
-    return nt > 0;
+    return true;
 }
 
 static void test_sponza(tu_rng *rng)

@@ -3,8 +3,8 @@
  * 2019) keeps secondary rays from re-hitting the triangle they leave.
  *
  * For many random primary hits on each scene — the shared bunny and Crytek
- * Sponza (read with a small gzip OBJ reader; skipped without ../shared or
- * zlib) and generated meshes at coordinates up to 1e6 — the hit point is
+ * Sponza (read by tu_load_obj_gz; skipped without ../shared) and generated
+ * meshes at coordinates up to 1e6 — the hit point is
  * recomputed from the barycentrics, offset along the geometric normal of the
  * side the secondary ray leaves from (the front, towards the viewer, and the
  * back, for transmission), and a ray with tmin = 0 is traced in a random
@@ -14,9 +14,6 @@
 #include "internal.h"
 #include "testutil.h"
 
-#ifdef ISECT_TEST_HAVE_ZLIB
-#include <zlib.h>
-#endif
 
 typedef struct mesh {
     float *v;
@@ -50,54 +47,13 @@ static void push_t(mesh *m, uint32_t a, uint32_t b, uint32_t c)
     t[0] = a, t[1] = b, t[2] = c;
 }
 
-#ifdef ISECT_TEST_HAVE_ZLIB
-/* `v x y z` and `f a b c ...` (fan), 1-based or negative indices; every
- * other line ignored.  Enough for the shared scenes. */
 static bool load_obj_gz(const char *path, mesh *m)
 {
-    gzFile f = gzopen(path, "rb");
-    if (!f)
+    if (!tu_load_obj_gz(path, &m->v, &m->nv, &m->ix, &m->nt))
         return false;
-    char line[4096];
-    bool ok = true;
-    while (ok && gzgets(f, line, sizeof line)) {
-        char *p = line;
-        while (*p == ' ' || *p == '\t')
-            p++;
-        if (p[0] == 'v' && (p[1] == ' ' || p[1] == '\t')) {
-            float q[3];
-            char *e = p + 1;
-            for (int k = 0; k < 3; k++)
-                q[k] = strtof(e, &e);
-            push_v(m, q);
-        } else if (p[0] == 'f' && (p[1] == ' ' || p[1] == '\t')) {
-            uint32_t c[64];
-            int n = 0;
-            char *e = p + 1;
-            for (;;) {
-                char *s = e;
-                long i = strtol(s, &e, 10);
-                if (e == s)
-                    break;
-                while (*e && *e != ' ' && *e != '\t' && *e != '\r' && *e != '\n')
-                    e++; /* skip /t/n */
-                long idx = i > 0 ? i - 1 : (long)m->nv + i;
-                if (idx < 0 || n == 64) {
-                    ok = false;
-                    break;
-                }
-                c[n++] = (uint32_t)idx;
-            }
-            for (int j = 1; j + 1 < n; j++)
-                push_t(m, c[0], c[j], c[j + 1]);
-        }
-    }
-    gzclose(f);
-    for (size_t i = 0; ok && i < 3 * m->nt; i++)
-        ok = m->ix[i] < m->nv;
-    return ok && m->nt > 0;
+    m->vcap = m->nv, m->tcap = m->nt;
+    return true;
 }
-#endif
 
 /* a bumpy height field of n x n quads, side `size`, centred at c */
 static void make_terrain(mesh *m, int n, float size, const float c[3], tu_rng *r)
@@ -240,7 +196,6 @@ int main(void)
         mesh_free(&m);
     }
     const char *dir = tu_shared_dir();
-#ifdef ISECT_TEST_HAVE_ZLIB
     if (dir) {
         const char *files[2] = {"bunny.obj.gz", "crytek_sponza.obj.gz"};
         for (int i = 0; i < 2; i++) {
@@ -258,10 +213,6 @@ int main(void)
     } else {
         printf("self-intersection: no ../shared, shared scenes skipped\n");
     }
-#else
-    (void)dir;
-    printf("self-intersection: built without zlib, shared scenes skipped\n");
-#endif
     CHECK(total_self == 0);
     return tu_finish("test_self_intersection");
 }

@@ -11,7 +11,6 @@
 #include "testutil.h"
 #include "wide.h"
 
-#include <zlib.h>
 
 typedef struct scene_data {
     float *verts;
@@ -263,49 +262,6 @@ static long compare_scene(const char *label, const scene_data *d, const scene_da
     return bad_total;
 }
 
-/* A tiny reader for the shared scenes' gzipped OBJ (v and f lines only,
- * triangles fan-triangulated; the shared meshes use positive indices). */
-static bool load_obj_gz(const char *path, scene_data *d)
-{
-    gzFile f = gzopen(path, "rb");
-    if (!f)
-        return false;
-    size_t cv = 1 << 16, ct = 1 << 16;
-    d->verts = malloc(cv * 12);
-    d->tris = malloc(ct * 12);
-    char line[4096];
-    while (gzgets(f, line, sizeof line)) {
-        if (line[0] == 'v' && line[1] == ' ') {
-            if (d->nv == cv)
-                d->verts = realloc(d->verts, (cv *= 2) * 12);
-            float *v = d->verts + 3 * d->nv++;
-            if (sscanf(line + 2, "%f %f %f", &v[0], &v[1], &v[2]) != 3)
-                return gzclose(f), false;
-        } else if (line[0] == 'f' && line[1] == ' ') {
-            uint32_t idx[64];
-            int n = 0;
-            char *p = line + 2, *end;
-            while (n < 64) {
-                long x = strtol(p, &end, 10);
-                if (end == p)
-                    break;
-                idx[n++] = (uint32_t)(x - 1);
-                p = end;
-                while (*p && *p != ' ' && *p != '\t')
-                    p++;
-            }
-            for (int j = 1; j + 1 < n; j++) {
-                if (d->nt == ct)
-                    d->tris = realloc(d->tris, (ct *= 2) * 12);
-                uint32_t *t = d->tris + 3 * d->nt++;
-                t[0] = idx[0], t[1] = idx[j], t[2] = idx[j + 1];
-            }
-        }
-    }
-    gzclose(f);
-    return d->nt > 0;
-}
-
 /* The collapse runs subtrees as tasks on the build threads: the wide tree
  * must be byte for byte the same for every thread count and quality. */
 static void same_tree_any_threads(tu_rng *rng)
@@ -389,7 +345,7 @@ int main(void)
         char path[4096];
         snprintf(path, sizeof path, "%s/scenes/assimp_wuson.obj.gz", shared);
         scene_data d = {0};
-        if (load_obj_gz(path, &d)) {
+        if (tu_load_obj_gz(path, &d.verts, &d.nv, &d.tris, &d.nt)) {
             compare_scene("wuson", &d, NULL, tu_scaled(4000), 5);
         } else {
             CHECK_MSG(false, "could not read %s", path);

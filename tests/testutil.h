@@ -9,6 +9,7 @@
 #include "isect.h"
 
 #include <math.h>
+#include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -82,6 +83,14 @@ const char *tu_shared_dir(void);
  * sanitizer runs in CI set it below 1).  tu_scaled(n) = max(1, n * scale). */
 double tu_scale(void);
 size_t tu_scaled(size_t n);
+
+/* Read a (gzipped or plain) OBJ's `v` and `f` lines: triangles
+ * fan-triangulated in file order (PROTOCOL.md's numbering), 1-based or
+ * negative indices, /vt/vn suffixes skipped.  On success *verts (3 floats
+ * per vertex) and *tris (3 indices per triangle) are malloc'd for the
+ * caller to free; false on a missing file, a malformed line or an index out
+ * of range (testutil_obj.c). */
+bool tu_load_obj_gz(const char *path, float **verts, size_t *nv, uint32_t **tris, size_t *nt);
 
 /* Exit code ctest reads as "skipped". */
 #define TU_SKIP 77
