@@ -96,6 +96,9 @@ typedef struct sbin {
     uint32_t enter, exit;
 } sbin;
 
+/* subtrees of at most max(n / 32, this) references are built as tasks */
+#define SBVH_TASK_MIN ((size_t)4096)
+
 typedef struct sbvh_ctx {
     const isect_scene *s;
     const isect_allocator *alloc;
@@ -111,8 +114,22 @@ typedef struct sbvh_ctx {
      * (so splitting allocates nothing); scratch holds a spatial split's
      * output before it is placed */
     isect_prim_ref *pool, *scratch;
+    /* the calling thread's context stops at subtrees of at most task_max
+     * references and records them as tasks (NULL in a task's context) */
+    struct sbvh_task *tasks;
+    size_t task_count, task_cap, task_max;
     bool oom;
 } sbvh_ctx;
+
+/* A subtree built on its own (possibly on another thread) into its own
+ * node and output arrays, sized in the calling thread to its bounds (at
+ * most cap leaves and cap - 1 interior nodes, cap references). */
+typedef struct sbvh_task {
+    uint32_t slot; /* its root's node in the top array */
+    size_t base, n, cap;
+    unsigned level;
+    sbvh_ctx ctx;  /* its own nodes (root in slot 0) and leaf references */
+} sbvh_task;
 
 /* ------------------------------------------------------------ helpers */
 
@@ -572,11 +589,11 @@ static void eval_spatial(const sbvh_ctx *c, const isect_prim_ref *refs, size_t n
 }
 
 /* Perform spatial split sp of refs[0, n), with reference unsplitting: the
- * left references go to c->scratch[0, *nl), the right ones to
- * c->scratch[cap - *nr, cap) (*nl + *nr <= cap).  false when over the cap
+ * left references go to scratch[0, *nl), the right ones to
+ * scratch[cap - *nr, cap) (*nl + *nr <= cap).  false when over the cap
  * or when a side came out empty (the caller then splits by objects). */
 static bool do_spatial(sbvh_ctx *c, const isect_prim_ref *refs, size_t n, size_t cap, const sp_split *sp,
-                       size_t *nl, size_t *nr)
+                       isect_prim_ref *scratch, size_t *nl, size_t *nr)
 {
     const int a = sp->axis;
     const double s = sp->lo + (double)sp->plane * sp->w, inv = 1.0 / sp->w;
@@ -585,7 +602,7 @@ static bool do_spatial(sbvh_ctx *c, const isect_prim_ref *refs, size_t n, size_t
     const double nL = (double)sp->nl, nR = (double)sp->nr;
     /* left grows up from scratch[0], right down from scratch[cap - 1]; the
      * budget test below keeps il + ir <= cap */
-    isect_prim_ref *l = c->scratch, *r = c->scratch + cap - 1;
+    isect_prim_ref *l = scratch, *r = scratch + cap - 1;
     size_t il = 0, ir = 0;
     for (size_t i = 0; i < n; i++) {
         const isect_prim_ref *x = &refs[i];
@@ -694,7 +711,31 @@ static size_t do_object(isect_prim_ref *refs, size_t n, const bbox *cb, const ob
  * it may hold at most cap references, in c->pool[base, base + cap). */
 static void build(sbvh_ctx *c, uint32_t slot, size_t base, size_t n, size_t cap, unsigned level)
 {
+    if (c->tasks && n <= c->task_max) {
+        if (c->task_count == c->task_cap) { /* the calling thread: allocating is fine */
+            size_t cap2 = 2 * c->task_cap;
+            sbvh_task *nt = isect__alloc_array(c->alloc, cap2, sizeof *nt);
+            if (!nt) {
+                c->oom = true;
+                c->nodes[slot].count = 1;
+                return;
+            }
+            memcpy(nt, c->tasks, c->task_count * sizeof *nt);
+            isect__free(c->alloc, c->tasks);
+            c->tasks = nt;
+            c->task_cap = cap2;
+        }
+        sbvh_task *t = &c->tasks[c->task_count++];
+        memset(t, 0, sizeof *t);
+        t->slot = slot, t->base = base, t->n = n, t->cap = cap, t->level = level;
+        c->nodes[slot].index = 0;
+        c->nodes[slot].count = 0;
+        return;
+    }
     isect_prim_ref *refs = c->pool + base;
+    /* the subtree's part of the scratch array: disjoint from any other
+     * subtree's, so tasks may split at the same time */
+    isect_prim_ref *scratch = c->scratch + base;
     bbox nb, cb;
     bounds_of(refs, 0, n, &nb, &cb);
     set_box(&c->nodes[slot], &nb);
@@ -731,7 +772,7 @@ static void build(sbvh_ctx *c, uint32_t slot, size_t base, size_t n, size_t cap,
             }
         }
         if (sp.axis >= 0 && sp.cost < o.cost)
-            spatial = do_spatial(c, refs, n, cap, &sp, &nl, &nr);
+            spatial = do_spatial(c, refs, n, cap, &sp, scratch, &nl, &nr);
         if (!spatial)
             nl = do_object(refs, n, &cb, o.axis >= 0 ? &o : NULL);
     }
@@ -750,15 +791,28 @@ static void build(sbvh_ctx *c, uint32_t slot, size_t base, size_t n, size_t cap,
         cl = cap - nr;
     /* the left part at base, the right part at base + cl */
     if (spatial) {
-        memcpy(refs, c->scratch, nl * sizeof *refs);
+        memcpy(refs, scratch, nl * sizeof *refs);
         for (size_t j = 0; j < nr; j++)
-            refs[cl + j] = c->scratch[cap - 1 - j];
+            refs[cl + j] = scratch[cap - 1 - j];
     } else if (cl != nl) {
         memmove(refs + cl, refs + nl, nr * sizeof *refs);
     }
     build(c, pair, base, nl, cl, level + 1);
     build(c, pair + 1, base + cl, nr, cap - cl, level + 1);
 }
+
+static void task_range(void *p, size_t begin, size_t end)
+{
+    sbvh_task *tasks = p;
+    for (size_t i = begin; i < end; i++) {
+        sbvh_task *t = &tasks[i];
+        build(&t->ctx, 0, t->base, t->n, t->cap, t->level);
+    }
+}
+
+/* The first size of the top's task list (it grows when a lopsided top
+ * makes more): about two tasks per task_max references. */
+static size_t task_bound(size_t max_refs, size_t task_max) { return 2 * (max_refs / task_max) + 2; }
 
 isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
                                    size_t count, size_t max_refs, const isect_build_options *options,
@@ -775,13 +829,20 @@ isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_
         max_refs = count;
     if (max_refs > ISECT_BVH_MAX_REFERENCES)
         max_refs = ISECT_BVH_MAX_REFERENCES > count ? ISECT_BVH_MAX_REFERENCES : count;
-    c.node_cap = 2 * count + 2;
+    /* subtrees of at most task_max references are built as tasks on the
+     * build threads; the split depends on the tree only, so the tree is the
+     * same for any thread count */
+    c.task_max = count / 32 > SBVH_TASK_MIN ? count / 32 : SBVH_TASK_MIN;
+    c.task_cap = task_bound(max_refs, c.task_max);
+    c.tasks = isect__alloc_array(alloc, c.task_cap, sizeof *c.tasks);
+    c.node_cap = 2 * c.task_cap + 2; /* the top (new_pair grows it if need be) */
     c.nodes = isect__alloc_array(alloc, c.node_cap, sizeof *c.nodes);
-    c.out_cap = count + count / 8 + 16;
+    c.out_cap = 1; /* the top has no leaves: its nodes hold > task_max references */
     c.out = isect__alloc_array(alloc, c.out_cap, sizeof *c.out);
     c.pool = isect__alloc_array(alloc, max_refs, sizeof *c.pool);
     c.scratch = isect__alloc_array(alloc, max_refs, sizeof *c.scratch);
-    if (!c.nodes || !c.out || !c.pool || !c.scratch) {
+    if (!c.tasks || !c.nodes || !c.out || !c.pool || !c.scratch) {
+        isect__free(alloc, c.tasks);
         isect__free(alloc, c.nodes);
         isect__free(alloc, c.out);
         isect__free(alloc, c.pool);
@@ -797,21 +858,73 @@ isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_
     bbox root, cb;
     bounds_of(c.pool, 0, count, &root, &cb);
     c.root_area = box_area(&root);
-    build(&c, 0, 0, count, max_refs, 1);
+    build(&c, 0, 0, count, max_refs, 1); /* the top; the rest becomes tasks */
+    const unsigned threads = isect__resolve_threads(options->threads);
+    /* each task's arrays, allocated here (the allocator need not be
+     * thread-safe): at most cap leaves and cap - 1 interior nodes, plus its
+     * root and padding slots, and cap references */
+    for (size_t i = 0; !c.oom && i < c.task_count; i++) {
+        sbvh_task *t = &c.tasks[i];
+        t->ctx = c;
+        t->ctx.tasks = NULL;
+        t->ctx.node_cap = 2 * t->cap + 2;
+        t->ctx.node_used = 2;
+        t->ctx.nodes = isect__alloc_array(alloc, t->ctx.node_cap, sizeof *t->ctx.nodes);
+        t->ctx.out_cap = t->cap;
+        t->ctx.out_used = 0;
+        t->ctx.out = isect__alloc_array(alloc, t->ctx.out_cap, sizeof *t->ctx.out);
+        c.oom = !t->ctx.nodes || !t->ctx.out;
+    }
+    if (!c.oom)
+        isect__parallel_for(c.task_count, 1, threads, task_range, c.tasks);
     isect__free(alloc, c.pool);
     isect__free(alloc, c.scratch);
-    isect_bvh_prim *prims = NULL;
-    if (!c.oom && leaf_copies) {
-        prims = isect__alloc_array(alloc, c.out_used, sizeof *prims);
-        c.oom = !prims;
+    /* concatenate: the top nodes, then each task's nodes from its slot 2 on;
+     * its references after the earlier tasks' */
+    size_t nodes_total = c.node_used, refs_total = 0;
+    for (size_t i = 0; i < c.task_count; i++) {
+        c.oom |= c.tasks[i].ctx.oom || !c.tasks[i].ctx.nodes || !c.tasks[i].ctx.out;
+        nodes_total += c.tasks[i].ctx.node_used - 2;
+        refs_total += c.tasks[i].ctx.out_used;
     }
-    if (c.oom) {
-        isect__free(alloc, c.nodes);
-        isect__free(alloc, c.out);
+    isect_bvh_node *nodes = c.oom ? NULL : isect__alloc_array(alloc, nodes_total, sizeof *nodes);
+    isect_prim_ref *out = c.oom ? NULL : isect__alloc_array(alloc, refs_total ? refs_total : 1, sizeof *out);
+    isect_bvh_prim *prims = NULL;
+    if (nodes && out && leaf_copies)
+        prims = isect__alloc_array(alloc, refs_total ? refs_total : 1, sizeof *prims);
+    const bool ok = nodes && out && (!leaf_copies || prims);
+    if (ok) {
+        memcpy(nodes, c.nodes, c.node_used * sizeof *nodes);
+        size_t pos = c.node_used, rpos = 0;
+        for (size_t i = 0; i < c.task_count; i++) {
+            const sbvh_ctx *x = &c.tasks[i].ctx;
+            const uint32_t shift = (uint32_t)(pos - 2), rshift = (uint32_t)rpos;
+            for (size_t l = 0; l < x->node_used; l++) {
+                if (l == 1)
+                    continue; /* the task's padding slot */
+                isect_bvh_node n = x->nodes[l];
+                n.index += n.count ? rshift : shift;
+                nodes[l == 0 ? c.tasks[i].slot : pos + l - 2] = n;
+            }
+            memcpy(out + rpos, x->out, x->out_used * sizeof *out);
+            pos += x->node_used - 2;
+            rpos += x->out_used;
+        }
+    }
+    for (size_t i = 0; i < c.task_count; i++) {
+        isect__free(alloc, c.tasks[i].ctx.nodes);
+        isect__free(alloc, c.tasks[i].ctx.out);
+    }
+    isect__free(alloc, c.tasks);
+    isect__free(alloc, c.nodes);
+    isect__free(alloc, c.out);
+    if (!ok) {
+        isect__free(alloc, nodes);
+        isect__free(alloc, out);
+        isect__free(alloc, prims);
         isect__free(alloc, bvh);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
     }
-    isect__bvh_finish(s, bvh, c.out, c.out_used, c.nodes, c.node_used, prims,
-                      isect__resolve_threads(options->threads));
+    isect__bvh_finish(s, bvh, out, refs_total, nodes, nodes_total, prims, threads);
     return ISECT_OK;
 }
