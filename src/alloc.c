@@ -5,6 +5,8 @@
  */
 #include "internal.h"
 
+#include <string.h>
+
 #include <stdlib.h>
 #include <sys/mman.h>
 
@@ -56,4 +58,23 @@ void isect__free(const isect_allocator *alloc, void *ptr)
 {
     if (ptr)
         alloc->release(alloc->user, ptr);
+}
+
+bool isect__grow_array(const isect_allocator *alloc, void **p, size_t *cap, size_t used, size_t need,
+                       size_t elem)
+{
+    if (need <= *cap)
+        return true;
+    size_t c = *cap > (SIZE_MAX - 64) / 2 ? SIZE_MAX : 2 * *cap + 64;
+    if (c < need)
+        c = need;
+    void *n = isect__alloc_array(alloc, c, elem);
+    if (!n)
+        return false;
+    if (used)
+        memcpy(n, *p, used * elem);
+    isect__free(alloc, *p);
+    *p = n;
+    *cap = c;
+    return true;
 }

@@ -109,6 +109,15 @@ void isect__bvh_release(isect_scene *s)
     s->bvh = NULL;
 }
 
+uint32_t isect__bvh_node_pair(const isect_allocator *alloc, isect_bvh_node **nodes, size_t *used, size_t *cap)
+{
+    if (!isect__grow_array(alloc, (void **)nodes, cap, *used, *used + 2, sizeof **nodes))
+        return 0;
+    uint32_t i = (uint32_t)*used;
+    *used += 2;
+    return i;
+}
+
 void isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
                        isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
                        unsigned threads)

@@ -71,6 +71,22 @@ static inline double box_area(const bbox *b)
 }
 
 
+/* The axis of a box's largest extent (the first on ties), or -1 when it has
+ * none (a point or an empty box). */
+static inline int widest_axis(const bbox *b)
+{
+    int axis = -1;
+    double best = 0.0;
+    for (int a = 0; a < 3; a++) {
+        double e = (double)b->hi[a] - (double)b->lo[a];
+        if (e > best) {
+            best = e;
+            axis = a;
+        }
+    }
+    return axis;
+}
+
 static inline void bounds_of(const isect_prim_ref *refs, size_t begin, size_t end, bbox *b, bbox *c)
 {
     box_empty(b);
@@ -98,6 +114,10 @@ static inline void set_box(isect_bvh_node *node, const bbox *b)
 void isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
                        isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
                        unsigned threads);
+
+/* Index of a new child pair (even) at the end of a growable node array
+ * (*used nodes of *cap), or 0 when out of memory. */
+uint32_t isect__bvh_node_pair(const isect_allocator *alloc, isect_bvh_node **nodes, size_t *used, size_t *cap);
 
 /* The builders.  Each takes ownership of refs (count > 0) and bvh (with
  * max_leaf set); on success s->bvh = bvh, on failure both are freed and the

@@ -295,23 +295,6 @@ static void task_range(void *p, size_t first, size_t last)
 }
 
 /* index of a new child pair in the top nodes (even), or 0 when out of memory */
-static uint32_t top_pair(tree_ctx *m)
-{
-    if (m->top_used + 2 > m->top_cap) {
-        size_t cap = 2 * m->top_cap + 64;
-        isect_bvh_node *n = isect__alloc_array(m->alloc, cap, sizeof *n);
-        if (!n)
-            return 0;
-        memcpy(n, m->top, m->top_used * sizeof *n);
-        isect__free(m->alloc, m->top);
-        m->top = n;
-        m->top_cap = cap;
-    }
-    uint32_t i = (uint32_t)m->top_used;
-    m->top_used += 2;
-    return i;
-}
-
 /* The top of the tree, split by the calling thread: ranges of at most
  * task_max references become tasks. */
 static void morton_top(tree_ctx *m, uint32_t slot, size_t begin, size_t end)
@@ -319,18 +302,10 @@ static void morton_top(tree_ctx *m, uint32_t slot, size_t begin, size_t end)
     if (m->oom)
         return;
     if (end - begin <= m->task_max) {
-        if (m->task_count == m->task_cap) {
-            size_t cap = m->task_cap ? 2 * m->task_cap : 64;
-            mtask *t = isect__alloc_array(m->alloc, cap, sizeof *t);
-            if (!t) {
-                m->oom = true;
-                return;
-            }
-            if (m->task_count)
-                memcpy(t, m->tasks, m->task_count * sizeof *t);
-            isect__free(m->alloc, m->tasks);
-            m->tasks = t;
-            m->task_cap = cap;
+        if (!isect__grow_array(m->alloc, (void **)&m->tasks, &m->task_cap, m->task_count, m->task_count + 1,
+                               sizeof *m->tasks)) {
+            m->oom = true;
+            return;
         }
         mtask *t = &m->tasks[m->task_count++];
         memset(t, 0, sizeof *t);
@@ -341,7 +316,7 @@ static void morton_top(tree_ctx *m, uint32_t slot, size_t begin, size_t end)
         return;
     }
     size_t mid = morton_mid(m->codes, begin, end);
-    uint32_t pair = top_pair(m);
+    uint32_t pair = isect__bvh_node_pair(m->alloc, &m->top, &m->top_used, &m->top_cap);
     if (!pair) {
         m->oom = true;
         return;

@@ -280,17 +280,8 @@ typedef struct build_ctx {
 
 static bool list_push(const isect_allocator *alloc, job_list *l, const job *j)
 {
-    if (l->n == l->cap) {
-        size_t cap = l->cap ? 2 * l->cap : 64;
-        job *v = isect__alloc_array(alloc, cap, sizeof *v);
-        if (!v)
-            return false;
-        if (l->n)
-            memcpy(v, l->v, l->n * sizeof *v);
-        isect__free(alloc, l->v);
-        l->v = v;
-        l->cap = cap;
-    }
+    if (!isect__grow_array(alloc, (void **)&l->v, &l->cap, l->n, l->n + 1, sizeof *l->v))
+        return false;
     l->v[l->n++] = *j;
     return true;
 }
@@ -344,15 +335,7 @@ static void select_nth(isect_prim_ref *refs, size_t begin, size_t end, size_t k,
  * there is one). */
 static void median_split(const build_ctx *ctx, size_t begin, size_t end, const bbox *cb, split *sp)
 {
-    int axis = -1;
-    double best = 0.0;
-    for (int a = 0; a < 3; a++) {
-        double e = (double)cb->hi[a] - (double)cb->lo[a];
-        if (e > best) {
-            best = e;
-            axis = a;
-        }
-    }
+    const int axis = widest_axis(cb);
     sp->leaf = false;
     sp->mid = begin + (end - begin) / 2;
     if (axis >= 0)
@@ -935,24 +918,6 @@ static void root_bounds(const isect_prim_ref *refs, size_t count, unsigned threa
 
 /* ---------------------------------------------------------------- build */
 
-/* index of a new child pair in the top nodes (even), or 0 when out of memory */
-static uint32_t top_pair(const isect_allocator *alloc, isect_bvh_node **nodes, size_t *used, size_t *cap)
-{
-    if (*used + 2 > *cap) {
-        size_t c = 2 * *cap + 64;
-        isect_bvh_node *n = isect__alloc_array(alloc, c, sizeof *n);
-        if (!n)
-            return 0;
-        memcpy(n, *nodes, *used * sizeof *n);
-        isect__free(alloc, *nodes);
-        *nodes = n;
-        *cap = c;
-    }
-    uint32_t i = (uint32_t)*used;
-    *used += 2;
-    return i;
-}
-
 isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
                                   size_t count, const isect_build_options *options, bool leaf_copies)
 {
@@ -1032,7 +997,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
                 node->count = (uint32_t)(j->end - j->begin);
                 continue;
             }
-            uint32_t pair = top_pair(alloc, &top, &top_used, &top_cap);
+            uint32_t pair = isect__bvh_node_pair(alloc, &top, &top_used, &top_cap);
             if (!pair) {
                 ok = false;
                 break;

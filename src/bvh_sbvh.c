@@ -319,37 +319,17 @@ static uint32_t new_pair(sbvh_ctx *c)
 {
     if (c->oom)
         return 0;
-    if (c->node_used + 2 > c->node_cap) {
-        size_t cap = c->node_cap + c->node_cap / 2 + 64;
-        isect_bvh_node *n = isect__alloc_array(c->alloc, cap, sizeof *n);
-        if (!n) {
-            c->oom = true;
-            return 0;
-        }
-        memcpy(n, c->nodes, c->node_used * sizeof *n);
-        isect__free(c->alloc, c->nodes);
-        c->nodes = n;
-        c->node_cap = cap;
-    }
-    uint32_t i = (uint32_t)c->node_used;
-    c->node_used += 2;
+    uint32_t i = isect__bvh_node_pair(c->alloc, &c->nodes, &c->node_used, &c->node_cap);
+    c->oom = i == 0;
     return i;
 }
 
 static void make_leaf(sbvh_ctx *c, uint32_t slot, const isect_prim_ref *refs, size_t n)
 {
-    if (c->out_used + n > c->out_cap) {
-        size_t cap = c->out_cap + c->out_cap / 2 + n + 64;
-        isect_prim_ref *o = isect__alloc_array(c->alloc, cap, sizeof *o);
-        if (!o) {
-            c->oom = true;
-            return;
-        }
-        if (c->out_used)
-            memcpy(o, c->out, c->out_used * sizeof *o);
-        isect__free(c->alloc, c->out);
-        c->out = o;
-        c->out_cap = cap;
+    if (!isect__grow_array(c->alloc, (void **)&c->out, &c->out_cap, c->out_used, c->out_used + n,
+                           sizeof *c->out)) {
+        c->oom = true;
+        return;
     }
     memcpy(c->out + c->out_used, refs, n * sizeof *refs);
     c->nodes[slot].index = (uint32_t)c->out_used;
@@ -691,15 +671,7 @@ static size_t do_object(isect_prim_ref *refs, size_t n, const bbox *cb, const ob
         mid = n;
     }
     if (mid == 0 || mid == n) {
-        int axis = -1;
-        double best = 0.0;
-        for (int a = 0; a < 3; a++) {
-            double e = (double)cb->hi[a] - (double)cb->lo[a];
-            if (e > best) {
-                best = e;
-                axis = a;
-            }
-        }
+        const int axis = widest_axis(cb);
         if (axis >= 0)
             sort_refs(refs, n, axis);
         mid = n / 2;
@@ -712,18 +684,12 @@ static size_t do_object(isect_prim_ref *refs, size_t n, const bbox *cb, const ob
 static void build(sbvh_ctx *c, uint32_t slot, size_t base, size_t n, size_t cap, unsigned level)
 {
     if (c->tasks && n <= c->task_max) {
-        if (c->task_count == c->task_cap) { /* the calling thread: allocating is fine */
-            size_t cap2 = 2 * c->task_cap;
-            sbvh_task *nt = isect__alloc_array(c->alloc, cap2, sizeof *nt);
-            if (!nt) {
-                c->oom = true;
-                c->nodes[slot].count = 1;
-                return;
-            }
-            memcpy(nt, c->tasks, c->task_count * sizeof *nt);
-            isect__free(c->alloc, c->tasks);
-            c->tasks = nt;
-            c->task_cap = cap2;
+        /* the calling thread: allocating is fine */
+        if (!isect__grow_array(c->alloc, (void **)&c->tasks, &c->task_cap, c->task_count, c->task_count + 1,
+                               sizeof *c->tasks)) {
+            c->oom = true;
+            c->nodes[slot].count = 1;
+            return;
         }
         sbvh_task *t = &c->tasks[c->task_count++];
         memset(t, 0, sizeof *t);

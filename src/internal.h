@@ -53,6 +53,12 @@ void *isect__alloc(const isect_allocator *alloc, size_t size);
 /* Same, for count elements of elem bytes; NULL on overflow too. */
 void *isect__alloc_array(const isect_allocator *alloc, size_t count, size_t elem);
 void isect__free(const isect_allocator *alloc, void *ptr);
+/* Make the array *p (capacity *cap elements of elem bytes, the first used
+ * of them in use) hold at least need elements: a new array of
+ * max(need, 2 * *cap + 64) with the used ones copied, the old one freed.
+ * false (and *p, *cap unchanged) when out of memory. */
+bool isect__grow_array(const isect_allocator *alloc, void **p, size_t *cap, size_t used, size_t need,
+                       size_t elem);
 /* The default allocator (posix_memalign / free). */
 extern const isect_allocator isect__default_allocator;
 

@@ -146,7 +146,7 @@ static double half_area(const float lo[3], const float hi[3])
     return d[0] * d[1] + d[1] * d[2] + d[2] * d[0];
 }
 
-static bool kind_is_triangle(const collapse *c, uint32_t geom)
+static bool is_triangle_geom(const collapse *c, uint32_t geom)
 {
     return c->s->geoms[geom].kind == ISECT_GEOM_TRIANGLES;
 }
@@ -185,7 +185,7 @@ static dp_cost plan_subtree(collapse *c, uint32_t node)
         for (uint32_t i = 0; i < n; i++) {
             uint32_t g, p;
             v->prim(v->ctx, first + i, &g, &p);
-            t += kind_is_triangle(c, g);
+            t += is_triangle_geom(c, g);
         }
         c->subtree_count[node] = n;
         c->subtree_tris[node] = t;
@@ -309,11 +309,6 @@ static uint32_t collect(collapse *c, uint32_t node, prim_id_pair out[LEAF_PRIMS_
     return n;
 }
 
-static bool is_triangle(const collapse *c, const prim_id_pair *p)
-{
-    return c->s->geoms[p->geom].kind == ISECT_GEOM_TRIANGLES;
-}
-
 /* Count the wide nodes of the plan and an upper bound of its blocks (no
  * sharing). */
 static void plan(collapse *c, uint32_t node, size_t *nodes, size_t *blocks)
@@ -392,7 +387,7 @@ static uint32_t emit_leaf(collapse *c, uint32_t node, uint32_t *aux)
     prim_id_pair p[LEAF_PRIMS_MAX], tri[LEAF_PRIMS_MAX], gen[LEAF_PRIMS_MAX];
     uint32_t n = collect(c, node, p), nt = 0, ng = 0;
     for (uint32_t i = 0; i < n; i++) {
-        if (is_triangle(c, &p[i]))
+        if (is_triangle_geom(c, p[i].geom))
             tri[nt++] = p[i];
         else
             gen[ng++] = p[i];
