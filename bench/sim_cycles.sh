@@ -1,0 +1,40 @@
+#!/bin/bash
+# sim_cycles.sh: instructions, simulated cache misses and an estimate of
+# cycles per ray inside the traversal kernel, from valgrind's callgrind
+# (repeatable, unlike timings on a shared machine).  valgrind cannot run
+# AVX-512, so this measures the AVX2 (or scalar) kernel.
+#
+#   BIN=build/bin RAYS=/tmp/rays SCN=../shared/scenes bench/sim_cycles.sh SCENE SET [--quality Q]
+#
+# SET is primary, shadow (any hit) or diffuse; RAYS/SCENE/SET.rays is made by
+# `embree-peer gen`.  50 000 rays are taken evenly spaced through the file
+# (needs python3).  The estimate weighs 0.5 cycle per instruction, 12 per
+# simulated L1 miss and 50 per simulated L2 miss (L1 48 KiB, L2 1 MiB): a
+# model for comparing two builds on the same rays, not a prediction.
+set -euo pipefail
+here=$(cd "$(dirname "$0")/.." && pwd)
+BIN=${BIN:-$here/build/bin}
+RAYS=${RAYS:-/tmp/rays}
+SCN=${SCN:-$here/../shared/scenes}
+[ $# -ge 2 ] || { echo "usage: $0 SCENE SET [isect trace options]" >&2; exit 2; }
+sc=$1 set=$2
+shift 2
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+python3 - "$RAYS/$sc/$set.rays" "$tmp/sub.rays" <<'PY'
+import sys
+d = open(sys.argv[1], 'rb').read()
+n = len(d) // 32
+step = max(1, n // 50000)
+open(sys.argv[2], 'wb').write(b''.join(d[i * 32:(i + 1) * 32] for i in range(0, n, step))[:50000 * 32])
+PY
+nrays=$(( $(stat -c %s "$tmp/sub.rays") / 32 ))
+occ="" fn=simd_intersect
+[ "$set" = shadow ] && { occ=--occluded; fn=simd_occluded; }
+valgrind --tool=callgrind --cache-sim=yes --D1=49152,12,64 --LL=1048576,16,64 --toggle-collect=$fn \
+  --callgrind-out-file="$tmp/cg.out" "$BIN/isect" trace "$SCN/$sc.obj.gz" --rays "$tmp/sub.rays" $occ \
+  --repeat 1 "$@" >/dev/null 2>&1
+# events: Ir Dr Dw I1mr D1mr D1mw ILmr DLmr DLmw; the trace runs each ray twice (warm-up + 1 pass)
+grep '^summary:' "$tmp/cg.out" | head -1 | awk -v r=$((2 * nrays)) '{
+  ir = $2; d1 = $6 + $7; l2 = $9 + $10
+  printf "Ir/ray %.0f  L1 misses/ray %.1f  L2 misses/ray %.1f  est. cycles/ray %.0f\n", ir / r, d1 / r, l2 / r, (0.5 * ir + 12 * d1 + 50 * l2) / r }'
