@@ -10,10 +10,15 @@
 #include <stdlib.h>
 #include <sys/mman.h>
 
-/* Blocks this big are 2 MiB aligned and marked for transparent huge pages:
- * a build touches every page of its arrays once, and on a VM the first-touch
- * fault of each 4 KiB page was a fifth of the build time. */
-#define HUGE_BLOCK ((size_t)8 << 20)
+/* Blocks of 1 MiB or more are 2 MiB aligned, rounded up to whole 2 MiB
+ * pages and marked for transparent huge pages.  A build touches every page
+ * of its arrays once, and on a VM the first-touch fault of each 4 KiB page
+ * was a fifth of the build time; and traversal jumps across the node and
+ * leaf arrays at random, where each 4 KiB page costs a TLB entry (and on a
+ * VM a two-level page walk when it misses): Crytek Sponza's 2 MB node array
+ * on huge pages made its diffuse rays 25% faster (BENCHMARKS.md).  The
+ * rounding costs at most 2 MiB per array, only for arrays of 1 MiB or more. */
+#define HUGE_BLOCK ((size_t)1 << 20)
 #define HUGE_PAGE ((size_t)2 << 20)
 
 static void *default_aligned_alloc(void *user, size_t alignment, size_t size)
@@ -22,13 +27,17 @@ static void *default_aligned_alloc(void *user, size_t alignment, size_t size)
     void *p = NULL;
     if (alignment < sizeof(void *))
         alignment = sizeof(void *);
-    if (size >= HUGE_BLOCK && alignment < HUGE_PAGE)
-        alignment = HUGE_PAGE;
+    bool huge = size >= HUGE_BLOCK && size <= SIZE_MAX - HUGE_PAGE;
+    if (huge) {
+        if (alignment < HUGE_PAGE)
+            alignment = HUGE_PAGE;
+        size = (size + HUGE_PAGE - 1) & ~(HUGE_PAGE - 1);
+    }
     if (posix_memalign(&p, alignment, size) != 0)
         return NULL;
 #ifdef MADV_HUGEPAGE
-    if (size >= HUGE_BLOCK)
-        madvise(p, size & ~(HUGE_PAGE - 1), MADV_HUGEPAGE); /* a hint: failure is harmless */
+    if (huge)
+        madvise(p, size, MADV_HUGEPAGE); /* a hint: failure is harmless */
 #endif
     return p;
 }
