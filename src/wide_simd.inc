@@ -284,12 +284,20 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
             }
             float tns[8];
             _mm256_storeu_ps(tns, tn);
-            /* several: push all, sorted so that the nearest ends on top */
-            int base = sp;
-            stack[sp++] = (stack_entry){n->child[i], n->aux[i], tns[i]};
+            /* several: the nearest is visited next and stays in registers
+             * (popping it back from the stack would put a store-to-load
+             * forwarding on the path to the next node's load); the others
+             * are pushed sorted, the nearest of them on top */
+            const int base = sp;
+            stack_entry cur = {n->child[i], n->aux[i], tns[i]};
             for (; mask; mask &= mask - 1) {
                 i = __builtin_ctz(mask);
                 stack_entry c = {n->child[i], n->aux[i], tns[i]};
+                if (c.tnear < cur.tnear) {
+                    const stack_entry t = cur;
+                    cur = c;
+                    c = t;
+                }
                 int j = sp++;
                 while (j > base && stack[j - 1].tnear < c.tnear) {
                     stack[j] = stack[j - 1];
@@ -297,7 +305,7 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
                 }
                 stack[j] = c;
             }
-            e = stack[--sp];
+            e = cur;
         }
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
@@ -358,11 +366,17 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
              */
             float tns[8];
             _mm256_storeu_ps(tns, tn);
-            int base = sp;
-            stack[sp++] = (stack_entry){n->child[i], n->aux[i], tns[i]};
+            /* the farthest goes next, from registers (as in intersect_impl) */
+            const int base = sp;
+            stack_entry cur = {n->child[i], n->aux[i], tns[i]};
             for (; mask; mask &= mask - 1) {
                 i = __builtin_ctz(mask);
                 stack_entry c = {n->child[i], n->aux[i], tns[i]};
+                if (c.tnear > cur.tnear) {
+                    const stack_entry t = cur;
+                    cur = c;
+                    c = t;
+                }
                 int j = sp++;
                 while (j > base && stack[j - 1].tnear > c.tnear) {
                     stack[j] = stack[j - 1];
@@ -370,7 +384,7 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
                 }
                 stack[j] = c;
             }
-            e = stack[--sp];
+            e = cur;
         }
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
