@@ -30,6 +30,12 @@ typedef struct simd_ray {
     long offx, offy, offz;
 } simd_ray;
 
+/* Lane a of v in all eight lanes. */
+static inline __m256 lane(__m128 v, int a)
+{
+    return _mm256_permutevar8x32_ps(_mm256_castps128_ps256(v), _mm256_set1_epi32(a));
+}
+
 static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *w, simd_ray *q)
 {
     /*
@@ -45,22 +51,42 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
      * rays take the exact sub-then-multiply test (node_test).
      */
     const float k = 0x1p-21f;
-    bool fast = r->ray.tmin >= 0.0f && w->max_abs < 1e18f;
+    /* the three axes at once, lane by lane the same float operations as
+     * the scalar expressions in the comments (lane 3 is unused) */
+    /* element by element: r was just written by isect__prepare_ray, and a
+     * 16-byte load across its separate stores would wait for them to retire
+     * (no store-to-load forwarding) */
+    const __m128 o = _mm_setr_ps(r->ray.org[0], r->ray.org[1], r->ray.org[2], 0.0f);
+    const __m128 d = _mm_setr_ps(r->ray.dir[0], r->ray.dir[1], r->ray.dir[2], 1.0f);
+    const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), d);              /* 1 / dir */
+    const __m128 oi = _mm_mul_ps(o, inv);                              /* org * inv */
+    const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    const __m128 slack = _mm_mul_ps(_mm_set1_ps(k), _mm_and_ps(oi, abs_mask)); /* k * |oi| */
+    const __m128 down = _mm_set1_ps(1.0f - k), up = _mm_set1_ps(1.0f + k);
+    const __m128 c[6] = {
+        o,
+        inv,
+        _mm_mul_ps(inv, down),                     /* inv * (1 - k) */
+        _mm_add_ps(_mm_mul_ps(oi, down), slack),   /* oi * (1 - k) + slack */
+        _mm_mul_ps(inv, up),                       /* inv * (1 + k) */
+        _mm_sub_ps(_mm_mul_ps(oi, up), slack),     /* oi * (1 + k) - slack */
+    };
+    const __m128 big = _mm_set1_ps(1e18f);
+    const int finite = _mm_movemask_ps(_mm_and_ps(_mm_cmplt_ps(_mm_and_ps(inv, abs_mask), big),
+                                                  _mm_cmplt_ps(_mm_and_ps(o, abs_mask), big)));
+    const int neg = _mm_movemask_ps(inv); /* signbit(inv) per axis */
+    q->fast = r->ray.tmin >= 0.0f && w->max_abs < 1e18f && (finite & 7) == 7;
     for (int a = 0; a < 3; a++) {
-        const float inv = 1.0f / r->ray.dir[a], o = r->ray.org[a];
-        q->org[a] = _mm256_set1_ps(o);
-        q->inv[a] = _mm256_set1_ps(inv);
-        int hi_first = signbit(inv) != 0;
+        const int hi_first = (neg >> a) & 1;
         q->near_off[a] = 16 * a + (hi_first ? 8 : 0);
         q->far_off[a] = 16 * a + (hi_first ? 0 : 8);
-        fast &= fabsf(inv) < 1e18f && fabsf(o) < 1e18f;
-        const float oi = o * inv, slack = k * fabsf(oi);
-        q->inv_near[a] = _mm256_set1_ps(inv * (1.0f - k));
-        q->oi_near[a] = _mm256_set1_ps(oi * (1.0f - k) + slack);
-        q->inv_far[a] = _mm256_set1_ps(inv * (1.0f + k));
-        q->oi_far[a] = _mm256_set1_ps(oi * (1.0f + k) - slack);
+        q->org[a] = lane(c[0], a);
+        q->inv[a] = lane(c[1], a);
+        q->inv_near[a] = lane(c[2], a);
+        q->oi_near[a] = lane(c[3], a);
+        q->inv_far[a] = lane(c[4], a);
+        q->oi_far[a] = lane(c[5], a);
     }
-    q->fast = fast;
     q->offx = 32L * r->kx;
     q->offy = 32L * r->ky;
     q->offz = 32L * r->kz;
