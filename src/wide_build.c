@@ -27,12 +27,22 @@
  * a wide node whose first k slots go to n's left subtree, the others to its
  * right), how[i - 1] for i > 1 whether i slots are better spent splitting n
  * (k slots left, i - k right) than on n alone (0).  Only how is kept per
- * node; a node's costs live on the recursion's stack until its parent has
- * used them (the plan of a dragon is then 14 MB instead of 42 MB, and
- * fresh memory is slow to touch). */
-typedef struct dp_entry {
-    uint8_t how[ISECT_WIDE];
-} dp_entry;
+ * node, 3 bits per i (every value is below ISECT_WIDE), next to the node's
+ * primitive count; a node's costs live on the recursion's stack until its
+ * parent has used them.  So the plan is 8 bytes per binary node (a dragon:
+ * 7.6 MB; fresh memory is slow to touch). */
+typedef struct node_plan {
+    uint32_t count; /* primitives below the node */
+    uint32_t how;   /* how[i - 1] in bits 3 (i - 1) .. 3 (i - 1) + 2 */
+} node_plan;
+
+#define HOW_BITS 3
+_Static_assert(ISECT_WIDE <= (1 << HOW_BITS) && ISECT_WIDE * HOW_BITS <= 32, "how fits 32 bits");
+
+static inline unsigned how_of(const node_plan *p, int slots)
+{
+    return (p->how >> (HOW_BITS * (slots - 1))) & ((1u << HOW_BITS) - 1);
+}
 
 typedef struct dp_cost {
     float cost[ISECT_WIDE];
@@ -99,17 +109,24 @@ static uint32_t pack_place(packer *pk, uint32_t n, uint32_t *lane, uint32_t *fre
 typedef struct collapse {
     const isect_scene *s;
     const isect_bvh2_view *v;
+    /* bvh_build.c's tree, read directly instead of through v when the
+     * collapse is given it (isect__wide_from_bvh): nodes, and the leaf
+     * primitives' ids in refs or prims */
+    const isect_bvh_node *bn;
+    const isect_prim_ref *brefs;
+    const isect_bvh_prim *bprims;
     isect_wide_bvh *w;
-    uint32_t *subtree_count; /* primitives below each binary node */
-    uint32_t *subtree_tris;  /* triangles among them */
-    dp_entry *dp;            /* the collapse plan, per binary node */
+    node_plan *plan;         /* the collapse plan and primitive count, per binary node */
+    uint32_t *subtree_tris;  /* triangles below each binary node; NULL: all primitives are */
     packer pk;
     double root_area;        /* the plan weighs areas relative to the root's */
     /* the top of the tree stops at task subtrees (see isect__wide_build):
-     * task_mark[node] = task number + 1 at a task's root, else 0; NULL in
-     * a task's own context */
-    const uint32_t *task_mark;
-    const dp_cost *task_cost; /* the plan's costs of each task's root */
+     * the plan's tasks are the maximal subtrees of at most task_max
+     * primitives, which the top's recursion meets in the order they were
+     * found; task_cost holds the costs of their roots in that order (NULL
+     * in a task's own context) */
+    const dp_cost *task_cost;
+    size_t plan_next;         /* the next plan task the top meets */
     uint32_t task_max;        /* subtrees of at most this many primitives are tasks */
     struct wtask *tasks;      /* the emission tasks, in DFS order */
     size_t task_count, task_next;
@@ -151,6 +168,61 @@ static bool is_triangle_geom(const collapse *c, uint32_t geom)
     return c->s->geoms[geom].kind == ISECT_GEOM_TRIANGLES;
 }
 
+/* The binary tree: direct reads of bvh_build.c's nodes, or the view. */
+static inline bool bin_is_leaf(const collapse *c, uint32_t node)
+{
+    return c->bn ? c->bn[node].count != 0 : c->v->is_leaf(c->v->ctx, node);
+}
+
+static inline void bin_children(const collapse *c, uint32_t node, uint32_t *l, uint32_t *r)
+{
+    if (c->bn) {
+        *l = c->bn[node].index;
+        *r = *l + 1;
+    } else {
+        c->v->children(c->v->ctx, node, l, r);
+    }
+}
+
+static inline void bin_bounds(const collapse *c, uint32_t node, float lo[3], float hi[3])
+{
+    if (c->bn) {
+        memcpy(lo, c->bn[node].lo, 3 * sizeof(float));
+        memcpy(hi, c->bn[node].hi, 3 * sizeof(float));
+    } else {
+        c->v->bounds(c->v->ctx, node, lo, hi);
+    }
+}
+
+static inline void bin_leaf_prims(const collapse *c, uint32_t node, uint32_t *first, uint32_t *n)
+{
+    if (c->bn) {
+        *first = c->bn[node].index;
+        *n = c->bn[node].count;
+    } else {
+        c->v->leaf_prims(c->v->ctx, node, first, n);
+    }
+}
+
+static inline void bin_prim(const collapse *c, uint32_t index, uint32_t *geom, uint32_t *prim)
+{
+    if (c->brefs) {
+        *geom = c->brefs[index].geom_id;
+        *prim = c->brefs[index].prim_id;
+    } else if (c->bprims) {
+        *geom = c->bprims[index].geom_id;
+        *prim = c->bprims[index].prim_id;
+    } else {
+        c->v->prim(c->v->ctx, index, geom, prim);
+    }
+}
+
+/* triangles below a binary node */
+static inline uint32_t tris_of(const collapse *c, uint32_t node)
+{
+    return c->subtree_tris ? c->subtree_tris[node] : c->plan[node].count;
+}
+
 static uint32_t blocks_for(uint32_t tris, uint32_t gens);
 
 /*
@@ -170,40 +242,43 @@ static uint32_t blocks_for(uint32_t tris, uint32_t gens);
  * the node's costs. */
 static dp_cost plan_subtree(collapse *c, uint32_t node)
 {
-    if (c->task_mark && c->task_mark[node])
-        return c->task_cost[c->task_mark[node] - 1]; /* planned by its task */
-    const isect_bvh2_view *v = c->v;
-    dp_entry *e = &c->dp[node];
+    node_plan *e = &c->plan[node];
+    if (c->task_cost && e->count <= c->task_max)
+        return c->task_cost[c->plan_next++]; /* planned by its task */
     dp_cost out;
     float lo[3], hi[3];
-    v->bounds(v->ctx, node, lo, hi);
+    bin_bounds(c, node, lo, hi);
     /* the area relative to the root's, in [0, 1]: finite float costs */
     const float area = c->root_area > 0.0 ? (float)(half_area(lo, hi) / c->root_area) : 1.0f;
-    if (v->is_leaf(v->ctx, node)) {
+    if (bin_is_leaf(c, node)) {
         uint32_t first, n, t = 0;
-        v->leaf_prims(v->ctx, node, &first, &n);
-        for (uint32_t i = 0; i < n; i++) {
-            uint32_t g, p;
-            v->prim(v->ctx, first + i, &g, &p);
-            t += is_triangle_geom(c, g);
+        bin_leaf_prims(c, node, &first, &n);
+        if (c->subtree_tris) {
+            for (uint32_t i = 0; i < n; i++) {
+                uint32_t g, p;
+                bin_prim(c, first + i, &g, &p);
+                t += is_triangle_geom(c, g);
+            }
+            c->subtree_tris[node] = t;
+        } else {
+            t = n;
         }
-        c->subtree_count[node] = n;
-        c->subtree_tris[node] = t;
+        e->count = n;
+        e->how = 0;
         const float leaf = area * C_BLOCK8 * (float)blocks_for(t, n - t);
-        for (int i = 0; i < ISECT_WIDE; i++) {
+        for (int i = 0; i < ISECT_WIDE; i++)
             out.cost[i] = leaf;
-            e->how[i] = 0;
-        }
         return out;
     }
     uint32_t l, r;
-    v->children(v->ctx, node, &l, &r);
+    bin_children(c, node, &l, &r);
     const dp_cost cl = plan_subtree(c, l), cr = plan_subtree(c, r);
     const dp_cost *el = &cl, *er = &cr;
-    const uint32_t n = c->subtree_count[l] + c->subtree_count[r];
-    const uint32_t t = c->subtree_tris[l] + c->subtree_tris[r];
-    c->subtree_count[node] = n;
-    c->subtree_tris[node] = t;
+    const uint32_t n = c->plan[l].count + c->plan[r].count;
+    const uint32_t t = c->subtree_tris ? c->subtree_tris[l] + c->subtree_tris[r] : n;
+    e->count = n;
+    if (c->subtree_tris)
+        c->subtree_tris[node] = t;
     /* as one wide node: the best division of its slots between l and r */
     float inner = INFINITY;
     int inner_k = 1;
@@ -217,24 +292,27 @@ static dp_cost plan_subtree(collapse *c, uint32_t node)
     inner += area * C_NODE8;
     const bool may_merge = n <= LEAF_MERGE_MAX;
     const float leaf = may_merge ? area * C_BLOCK8 * (float)blocks_for(t, n - t) : 0.0f;
+    uint32_t how;
     if (may_merge && leaf <= inner) {
         out.cost[0] = leaf;
-        e->how[0] = 0;
+        how = 0;
     } else {
         out.cost[0] = inner;
-        e->how[0] = (uint8_t)inner_k;
+        how = (uint32_t)inner_k;
     }
     for (int i = 2; i <= ISECT_WIDE; i++) {
         out.cost[i - 1] = out.cost[0];
-        e->how[i - 1] = 0;
+        uint32_t h = 0;
         for (int k = 1; k < i; k++) {
             float x = el->cost[k - 1] + er->cost[i - k - 1];
             if (x < out.cost[i - 1]) {
                 out.cost[i - 1] = x;
-                e->how[i - 1] = (uint8_t)k;
+                h = (uint32_t)k;
             }
         }
+        how |= h << (HOW_BITS * (i - 1));
     }
+    e->how = how;
     return out;
 }
 
@@ -245,15 +323,15 @@ typedef struct prim_id_pair {
 /* Append the primitives of a subtree to out[*n]. */
 static void gather(collapse *c, uint32_t node, prim_id_pair *out, uint32_t *n)
 {
-    if (c->v->is_leaf(c->v->ctx, node)) {
+    if (bin_is_leaf(c, node)) {
         uint32_t first, count;
-        c->v->leaf_prims(c->v->ctx, node, &first, &count);
+        bin_leaf_prims(c, node, &first, &count);
         for (uint32_t i = 0; i < count; i++, (*n)++)
-            c->v->prim(c->v->ctx, first + i, &out[*n].geom, &out[*n].prim);
+            bin_prim(c, first + i, &out[*n].geom, &out[*n].prim);
         return;
     }
     uint32_t l, r;
-    c->v->children(c->v->ctx, node, &l, &r);
+    bin_children(c, node, &l, &r);
     gather(c, l, out, n);
     gather(c, r, out, n);
 }
@@ -266,13 +344,13 @@ static uint32_t blocks_for(uint32_t tris, uint32_t gens)
 /* Append to kids the subtrees that fill `slots` slots for node (plan). */
 static void expand_slots(collapse *c, uint32_t node, int slots, uint32_t kids[ISECT_WIDE], int *n)
 {
-    const int k = c->dp[node].how[slots - 1];
+    const int k = (int)how_of(&c->plan[node], slots);
     if (slots == 1 || k == 0) {
         kids[(*n)++] = node;
         return;
     }
     uint32_t l, r;
-    c->v->children(c->v->ctx, node, &l, &r);
+    bin_children(c, node, &l, &r);
     expand_slots(c, l, k, kids, n);
     expand_slots(c, r, slots - k, kids, n);
 }
@@ -280,9 +358,9 @@ static void expand_slots(collapse *c, uint32_t node, int slots, uint32_t kids[IS
 /* The children of the wide node that represents node (not a leaf). */
 static int open_children(collapse *c, uint32_t node, uint32_t kids[ISECT_WIDE])
 {
-    const int k = c->dp[node].how[0];
+    const int k = (int)how_of(&c->plan[node], 1);
     uint32_t l, r;
-    c->v->children(c->v->ctx, node, &l, &r);
+    bin_children(c, node, &l, &r);
     int n = 0;
     expand_slots(c, l, k, kids, &n);
     expand_slots(c, r, ISECT_WIDE - k, kids, &n);
@@ -291,7 +369,7 @@ static int open_children(collapse *c, uint32_t node, uint32_t kids[ISECT_WIDE])
 
 static bool becomes_leaf(collapse *c, uint32_t node)
 {
-    return c->v->is_leaf(c->v->ctx, node) || c->dp[node].how[0] == 0;
+    return bin_is_leaf(c, node) || how_of(&c->plan[node], 1) == 0;
 }
 
 /* Primitives of a subtree that becomes one leaf: at most a binary leaf's
@@ -300,7 +378,7 @@ static bool becomes_leaf(collapse *c, uint32_t node)
 
 static uint32_t collect(collapse *c, uint32_t node, prim_id_pair out[LEAF_PRIMS_MAX])
 {
-    if (c->subtree_count[node] > LEAF_PRIMS_MAX) {
+    if (c->plan[node].count > LEAF_PRIMS_MAX) {
         c->too_big_leaf = true;
         return 0;
     }
@@ -314,8 +392,8 @@ static uint32_t collect(collapse *c, uint32_t node, prim_id_pair out[LEAF_PRIMS_
 static void plan(collapse *c, uint32_t node, size_t *nodes, size_t *blocks)
 {
     if (becomes_leaf(c, node)) {
-        uint32_t t = c->subtree_tris[node];
-        *blocks += blocks_for(t, c->subtree_count[node] - t);
+        uint32_t t = tris_of(c, node);
+        *blocks += blocks_for(t, c->plan[node].count - t);
         return;
     }
     uint32_t kids[ISECT_WIDE];
@@ -342,8 +420,8 @@ static uint32_t leaf_place(collapse *c, uint32_t nt, uint32_t ng, uint32_t *lane
 static void plan_blocks(collapse *c, uint32_t node)
 {
     if (becomes_leaf(c, node)) {
-        uint32_t t = c->subtree_tris[node], lane, fresh;
-        leaf_place(c, t, c->subtree_count[node] - t, &lane, &fresh);
+        uint32_t t = tris_of(c, node), lane, fresh;
+        leaf_place(c, t, c->plan[node].count - t, &lane, &fresh);
         return;
     }
     uint32_t kids[ISECT_WIDE];
@@ -426,9 +504,9 @@ static uint32_t emit(collapse *c, uint32_t node, int depth, uint32_t *aux)
     }
     for (int i = 0; i < n; i++) {
         float lo[3], hi[3];
-        c->v->bounds(c->v->ctx, kids[i], lo, hi);
+        bin_bounds(c, kids[i], lo, hi);
         uint32_t a = 0, ref = ISECT_CHILD_EMPTY;
-        if (c->task_mark && c->subtree_count[kids[i]] <= c->task_max) {
+        if (c->tasks && c->plan[kids[i]].count <= c->task_max) {
             /* a task's subtree: its reference is filled in later */
             wtask *t = &c->tasks[c->task_next++];
             t->parent = index;
@@ -451,15 +529,15 @@ static uint32_t emit(collapse *c, uint32_t node, int depth, uint32_t *aux)
 static uint32_t count_subtree(collapse *c, uint32_t node)
 {
     uint32_t n;
-    if (c->v->is_leaf(c->v->ctx, node)) {
+    if (bin_is_leaf(c, node)) {
         uint32_t first;
-        c->v->leaf_prims(c->v->ctx, node, &first, &n);
+        bin_leaf_prims(c, node, &first, &n);
     } else {
         uint32_t l, r;
-        c->v->children(c->v->ctx, node, &l, &r);
+        bin_children(c, node, &l, &r);
         n = count_subtree(c, l) + count_subtree(c, r);
     }
-    c->subtree_count[node] = n;
+    c->plan[node].count = n;
     return n;
 }
 
@@ -467,14 +545,14 @@ static uint32_t count_subtree(collapse *c, uint32_t node)
  * primitives, in DFS order (out may be NULL: count only). */
 static void find_plan_tasks(collapse *c, uint32_t node, uint32_t *out, size_t *n)
 {
-    if (c->subtree_count[node] <= c->task_max) {
+    if (c->plan[node].count <= c->task_max) {
         if (out)
             out[*n] = node;
         ++*n;
         return;
     }
     uint32_t l, r;
-    c->v->children(c->v->ctx, node, &l, &r);
+    bin_children(c, node, &l, &r);
     find_plan_tasks(c, l, out, n);
     find_plan_tasks(c, r, out, n);
 }
@@ -484,7 +562,7 @@ static void find_plan_tasks(collapse *c, uint32_t node, uint32_t *out, size_t *n
  * above them.  out may be NULL: count only. */
 static void find_emit_tasks(collapse *c, uint32_t node, int depth, wtask *out, size_t *n, size_t *top)
 {
-    if (c->subtree_count[node] <= c->task_max) {
+    if (c->plan[node].count <= c->task_max) {
         if (out) {
             memset(&out[*n], 0, sizeof out[*n]);
             out[*n].node = node;
@@ -505,7 +583,7 @@ static void find_emit_tasks(collapse *c, uint32_t node, int depth, wtask *out, s
 static collapse task_context(const collapse *c, const wtask *t)
 {
     collapse x = *c;
-    x.task_mark = NULL;
+    x.task_cost = NULL;
     x.tasks = NULL;
     x.pk.next = c->pk.next + t->next_base;
     pack_reset(&x.pk);
@@ -529,7 +607,7 @@ static void collapse_range(void *p, size_t begin, size_t end)
     for (size_t i = begin; i < end; i++) {
         if (job->phase == 0) {
             collapse x = *job->c;
-            x.task_mark = NULL;
+            x.task_cost = NULL;
             job->plan_costs[i] = plan_subtree(&x, job->plan_roots[i]);
             continue;
         }
@@ -552,16 +630,17 @@ static void collapse_range(void *p, size_t begin, size_t end)
 
 static void free_plan(collapse *c)
 {
-    isect__free(&c->s->alloc, c->subtree_count);
+    isect__free(&c->s->alloc, c->plan);
     isect__free(&c->s->alloc, c->subtree_tris);
-    isect__free(&c->s->alloc, c->dp);
     isect__free(&c->s->alloc, c->pk.next);
-    isect__free(&c->s->alloc, (void *)c->task_mark);
     isect__free(&c->s->alloc, (void *)c->task_cost);
     isect__free(&c->s->alloc, c->tasks);
 }
 
-isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w)
+/* The collapse of the binary tree seen through v, or of bvh_build.c's tree
+ * b (read directly; v then describes the same tree). */
+static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, const struct isect_bvh *b,
+                               isect_wide_bvh *w)
 {
     memset(w, 0, sizeof *w);
     w->root = ISECT_CHILD_EMPTY;
@@ -570,19 +649,25 @@ isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, i
     collapse c;
     memset(&c, 0, sizeof c);
     c.s = s, c.v = v, c.w = w;
+    if (b) {
+        c.bn = b->nodes;
+        c.brefs = b->prims ? NULL : b->refs;
+        c.bprims = b->prims;
+    }
     {
         float lo[3], hi[3];
-        v->bounds(v->ctx, v->root, lo, hi);
+        bin_bounds(&c, v->root, lo, hi);
         c.root_area = half_area(lo, hi);
     }
     const isect_allocator *al = &s->alloc;
     const char *oom = "isect_scene_commit: out of memory (wide BVH)";
-    c.subtree_count = isect__alloc_array(al, v->node_count, sizeof(uint32_t));
-    c.subtree_tris = isect__alloc_array(al, v->node_count, sizeof(uint32_t));
-    c.dp = isect__alloc_array(al, v->node_count, sizeof(dp_entry));
-    uint32_t *mark = isect__alloc_array(al, v->node_count, sizeof(uint32_t));
-    c.task_mark = mark;
-    if (!c.subtree_count || !c.subtree_tris || !c.dp || !mark) {
+    bool all_tris = true;
+    for (uint32_t g = 0; g < s->geom_count; g++)
+        all_tris &= s->geoms[g].kind == ISECT_GEOM_TRIANGLES;
+    c.plan = isect__alloc_array(al, v->node_count, sizeof(node_plan));
+    if (!all_tris)
+        c.subtree_tris = isect__alloc_array(al, v->node_count, sizeof(uint32_t));
+    if (!c.plan || (!all_tris && !c.subtree_tris)) {
         free_plan(&c);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s", oom);
     }
@@ -609,13 +694,11 @@ isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, i
     }
     np = 0;
     find_plan_tasks(&c, v->root, plan_roots, &np);
-    memset(mark, 0, v->node_count * sizeof *mark);
-    for (size_t i = 0; i < np; i++)
-        mark[plan_roots[i]] = (uint32_t)i + 1;
     collapse_job job = {&c, plan_roots, plan_costs, 0};
     isect__parallel_for(np, 1, threads, collapse_range, &job);
     c.task_cost = plan_costs;
-    (void)plan_subtree(&c, v->root); /* the top, above the tasks */
+    c.plan_next = 0;
+    (void)plan_subtree(&c, v->root); /* the top, above the tasks (met in find_plan_tasks' order) */
     isect__free(al, plan_roots);
 
     size_t top = 0, nt = 0;
@@ -659,7 +742,7 @@ isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, i
     w->node_count = nodes;
     w->block_count = blocks;
     /* the top (task roots left empty), then the tasks, then the links */
-    if (c.subtree_count[v->root] > c.task_max) {
+    if (c.plan[v->root].count > c.task_max) {
         c.node_next = 0;
         c.task_next = 0;
         w->root = emit(&c, v->root, 0, &w->root_aux);
@@ -679,7 +762,7 @@ isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, i
         c.too_deep |= t->too_deep;
         c.too_big_leaf |= t->too_big_leaf;
     }
-    v->bounds(v->ctx, v->root, w->root_lo, w->root_hi);
+    bin_bounds(&c, v->root, w->root_lo, w->root_hi);
     w->max_abs = 0.0f;
     for (int i = 0; i < 3; i++)
         w->max_abs = isect__maxf(w->max_abs, isect__maxf(fabsf(w->root_lo[i]), fabsf(w->root_hi[i])));
@@ -693,6 +776,11 @@ isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, i
     }
     w->max_depth = (size_t)c.max_depth;
     return ISECT_OK;
+}
+
+isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w)
+{
+    return wide_build(s, v, NULL, w);
 }
 
 void isect__wide_release(const isect_scene *s, isect_wide_bvh *w)
@@ -749,5 +837,5 @@ isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *
 {
     isect_bvh2_view v = {b, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
                          bvh2_leaf_prims, bvh2_prim};
-    return isect__wide_build(s, &v, w);
+    return wide_build(s, &v, b, w);
 }
