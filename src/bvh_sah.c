@@ -736,7 +736,7 @@ static void small_rec(const build_ctx *ctx, job *t, binset *bins, const small_tr
      * the other axes' orders filtered by side */
     const size_t k = best.plane;
     const uint8_t *split_ord = ord[best.axis];
-    bool right[SMALL_EXACT];
+    uint8_t right[SMALL_EXACT];
     for (size_t i = 0; i < n; i++)
         right[split_ord[i]] = i >= k;
     uint8_t lord[3][SMALL_EXACT], rord[3][SMALL_EXACT];
@@ -744,13 +744,16 @@ static void small_rec(const build_ctx *ctx, job *t, binset *bins, const small_tr
     memcpy(lmem, split_ord, k);
     memcpy(rmem, split_ord + k, n - k);
     for (int a = 0; a < 3; a++) {
+        /* without branches (the side is unpredictable): each id is written
+         * to both lists, only its side's count advances (nl, nr < n) */
         size_t nl = 0, nr = 0;
         for (size_t i = 0; i < n; i++) {
-            uint8_t id = ord[a][i];
-            if (right[id])
-                rord[a][nr++] = id;
-            else
-                lord[a][nl++] = id;
+            const uint8_t id = ord[a][i];
+            const size_t r = right[id];
+            lord[a][nl] = id;
+            rord[a][nr] = id;
+            nl += 1 - r;
+            nr += r;
         }
     }
     const size_t l = t->used;
@@ -759,6 +762,39 @@ static void small_rec(const build_ctx *ctx, job *t, binset *bins, const small_tr
     node->count = 0;
     small_rec(ctx, t, bins, st, &t->out[l - 2], lord, lmem, k, pos, level + 1);
     small_rec(ctx, t, bins, st, &t->out[l - 1], rord, rmem, n - k, pos + k, level + 1);
+}
+
+/* The stable order of the finite keys c[0..n) (n <= SMALL_EXACT; c[n..]
+ * is +inf): the rank of key i is the number of smaller keys plus the
+ * number of equal ones before it.  Branch-free, unlike an insertion sort
+ * on random keys, and the same order. */
+static void small_sort(const float c[SMALL_EXACT], size_t n, uint8_t *o)
+{
+#if defined(__SSE2__)
+    const __m128i step = _mm_set1_epi32(4);
+    for (size_t i = 0; i < n; i++) {
+        const __m128 ci = _mm_set1_ps(c[i]);
+        const __m128i ii = _mm_set1_epi32((int)i);
+        __m128i j = _mm_setr_epi32(0, 1, 2, 3), rank = _mm_setzero_si128();
+        for (size_t q = 0; q < n; q += 4) {
+            const __m128 cj = _mm_loadu_ps(c + q);
+            const __m128 before = _mm_or_ps(_mm_cmplt_ps(cj, ci),
+                                            _mm_and_ps(_mm_cmpeq_ps(cj, ci), _mm_castsi128_ps(_mm_cmplt_epi32(j, ii))));
+            rank = _mm_sub_epi32(rank, _mm_castps_si128(before)); /* a true lane is -1 */
+            j = _mm_add_epi32(j, step);
+        }
+        rank = _mm_add_epi32(rank, _mm_shuffle_epi32(rank, _MM_SHUFFLE(1, 0, 3, 2)));
+        rank = _mm_add_epi32(rank, _mm_shuffle_epi32(rank, _MM_SHUFFLE(2, 3, 0, 1)));
+        o[_mm_cvtsi128_si32(rank)] = (uint8_t)i;
+    }
+#else
+    for (size_t i = 0; i < n; i++) {
+        size_t rank = 0;
+        for (size_t j = 0; j < n; j++)
+            rank += c[j] < c[i] || (c[j] == c[i] && j < i);
+        o[rank] = (uint8_t)i;
+    }
+#endif
 }
 
 /* Build the subtree of refs[begin, end) (2..SMALL_EXACT references) into *node. */
@@ -780,17 +816,9 @@ static void small_build(const build_ctx *ctx, job *t, binset *bins, isect_bvh_no
         mem[i] = (uint8_t)i;
     }
     for (int a = 0; a < 3; a++) {
-        const float *ca = st.cen[a];
-        uint8_t *o = ord[a];
-        for (size_t i = 0; i < n; i++) {
-            /* insertion sort, stable */
-            size_t k = i;
-            while (k > 0 && ca[o[k - 1]] > ca[i]) {
-                o[k] = o[k - 1];
-                k--;
-            }
-            o[k] = (uint8_t)i;
-        }
+        for (size_t i = n; i < SMALL_EXACT; i++)
+            st.cen[a][i] = INFINITY; /* padding for small_sort (the centroids are finite) */
+        small_sort(st.cen[a], n, ord[a]);
     }
     small_rec(ctx, t, bins, &st, node, ord, mem, n, begin, level);
 }
