@@ -318,6 +318,9 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
     st->invalid_primitive_count = s->prim_count - n;
     st->accel = o.accel;
 
+    /* before the build: the collapse into the wide tree takes its thread
+     * count from here (it ran on every core whatever o.threads said) */
+    s->options = o;
     if (o.accel == ISECT_ACCEL_BVH) {
         double t0 = now_seconds();
         const bool binary = keep_binary_tree();
@@ -336,7 +339,6 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
         isect__free(&s->alloc, refs);
         st->node_count = 0;
     }
-    s->options = o;
     s->committed = true;
     return ISECT_OK;
 }
