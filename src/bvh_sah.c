@@ -74,14 +74,6 @@ static inline v4 v4_mul(v4 a, v4 b) { return _mm_mul_ps(a, b); }
 static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
 /* truncation of lanes already clamped to [0, nb - 1] */
 static inline void v4_trunc(v4 a, int32_t out[4]) { _mm_storeu_si128((__m128i *)out, _mm_cvttps_epi32(a)); }
-/* e0 e1 + e1 e2 + e2 e0, half the area of a box of extents e (lane 3 zero) */
-static inline float v4_half_area(v4 e)
-{
-    v4 p = _mm_mul_ps(e, _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 0, 2, 1))); /* e0e1 e1e2 e2e0 0 */
-    p = _mm_add_ps(p, _mm_movehl_ps(p, p));                               /* e0e1+e2e0, e1e2 */
-    p = _mm_add_ss(p, _mm_shuffle_ps(p, p, _MM_SHUFFLE(1, 1, 1, 1)));
-    return _mm_cvtss_f32(p);
-}
 #else
 typedef struct v4 {
     float f[4];
@@ -107,6 +99,8 @@ static inline void v4_trunc(v4 a, int32_t out[4])
     for (int k = 0; k < 4; k++)
         out[k] = (int32_t)a.f[k];
 }
+/* (e0 e1 + e2 e0) + e1 e2, half the area of a box of extents e; the SSE2
+ * sweeps compute it four boxes at a time, lane-wise, with the same operations */
 static inline float v4_half_area(v4 e) { return (e.f[0] * e.f[1] + e.f[2] * e.f[0]) + e.f[1] * e.f[2]; }
 #endif
 
@@ -406,24 +400,33 @@ static best_split sweep_double(const binset *b, const bin_setup *bs, size_t n)
     return best;
 }
 
+/* The float sweep: the bounds of the bins before and after each plane
+ * are grown one bin at a time, their half areas (e0 e1 + e2 e0) + e1 e2
+ * computed four planes at a time (the same bits as one at a time).  The
+ * costs are non-negative finite floats (their bits order like their
+ * values), so the choice compares 64-bit keys of cost and imbalance; the
+ * first least key wins (the lower axis and plane). */
 static best_split sweep_float(const binset *b, const bin_setup *bs, size_t n)
 {
     const unsigned nb = bs->nb;
     best_split best = {-1, 0, INFINITY};
-    float best_cost = INFINITY;
-    size_t best_imb = SIZE_MAX;
-    float right_cost[MAX_BINS];
+    uint64_t best_key = UINT64_MAX;
     const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
     for (int a = 0; a < 3; a++) {
         if (!bs->active[a])
             continue;
+        /* index p - 1 for plane p: extents and counts left and right of it */
+        v4 el[MAX_BINS], er[MAX_BINS];
+        uint32_t cl[MAX_BINS], cr[MAX_BINS];
+        float cost[MAX_BINS];
         v4 lo = pinf, hi = ninf;
         uint32_t cnt = 0;
         for (unsigned p = nb - 1; p >= 1; p--) {
             lo = v4_min(lo, b->lo[a][p]);
             hi = v4_max(hi, b->hi[a][p]);
             cnt += b->n[a][p];
-            right_cost[p] = cnt ? v4_half_area(v4_sub(hi, lo)) * (float)cnt : -1.0f;
+            er[p - 1] = v4_sub(hi, lo);
+            cr[p - 1] = cnt;
         }
         lo = pinf;
         hi = ninf;
@@ -432,21 +435,53 @@ static best_split sweep_float(const binset *b, const bin_setup *bs, size_t n)
             lo = v4_min(lo, b->lo[a][p - 1]);
             hi = v4_max(hi, b->hi[a][p - 1]);
             cnt += b->n[a][p - 1];
-            if (cnt == 0 || right_cost[p] < 0.0f)
+            el[p - 1] = v4_sub(hi, lo);
+            cl[p - 1] = cnt;
+        }
+        const unsigned m = nb - 1;
+#if defined(__SSE2__)
+        const unsigned m4 = (m + 3) & ~3u;
+        for (unsigned i = m; i < m4; i++) {
+            el[i] = er[i] = _mm_setzero_ps();
+            cl[i] = cr[i] = 0;
+        }
+        for (unsigned i = 0; i < m4; i += 4) {
+            __m128 x0 = el[i], x1 = el[i + 1], x2 = el[i + 2], x3 = el[i + 3];
+            _MM_TRANSPOSE4_PS(x0, x1, x2, x3);
+            const __m128 hl = _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, x1), _mm_mul_ps(x2, x0)), _mm_mul_ps(x1, x2));
+            __m128 y0 = er[i], y1 = er[i + 1], y2 = er[i + 2], y3 = er[i + 3];
+            _MM_TRANSPOSE4_PS(y0, y1, y2, y3);
+            const __m128 hr = _mm_add_ps(_mm_add_ps(_mm_mul_ps(y0, y1), _mm_mul_ps(y2, y0)), _mm_mul_ps(y1, y2));
+            /* counts < 2^31: the signed conversion is (float)cnt */
+            const __m128 fl = _mm_cvtepi32_ps(_mm_loadu_si128((const __m128i *)(cl + i)));
+            const __m128 fr = _mm_cvtepi32_ps(_mm_loadu_si128((const __m128i *)(cr + i)));
+            _mm_storeu_ps(cost + i, _mm_add_ps(_mm_mul_ps(hl, fl), _mm_mul_ps(hr, fr)));
+        }
+#else
+        for (unsigned i = 0; i < m; i++)
+            cost[i] = v4_half_area(el[i]) * (float)cl[i] + v4_half_area(er[i]) * (float)cr[i];
+#endif
+        for (unsigned i = 0; i < m; i++) {
+            if (cl[i] == 0 || cr[i] == 0)
                 continue;
-            float c = v4_half_area(v4_sub(hi, lo)) * (float)cnt + right_cost[p];
-            if (c <= best_cost) {
-                size_t imb = cnt > n - cnt ? 2 * (size_t)cnt - n : n - 2 * (size_t)cnt;
-                if (c < best_cost || imb < best_imb) {
-                    best_imb = imb;
-                    best_cost = c;
-                    best.axis = a;
-                    best.plane = p;
-                }
+            uint32_t bits;
+            memcpy(&bits, &cost[i], sizeof bits);
+            const size_t c = cl[i];
+            const uint64_t imb = c > n - c ? 2 * c - n : n - 2 * c;
+            const uint64_t key = (uint64_t)bits << 32 | imb;
+            if (key < best_key) {
+                best_key = key;
+                best.axis = a;
+                best.plane = i + 1;
             }
         }
     }
-    best.cost = best_cost;
+    if (best.axis >= 0) {
+        const uint32_t bits = (uint32_t)(best_key >> 32);
+        float best_cost;
+        memcpy(&best_cost, &bits, sizeof best_cost);
+        best.cost = best_cost;
+    }
     return best;
 }
 
@@ -464,53 +499,102 @@ static ALWAYS_INLINE bool goes_left(const isect_prim_ref *r, int a, float origin
 }
 
 /* Partition refs[begin, end) by bin < plane on axis a (the bins of bs),
- * computing both sides' boxes and centroid boxes on the way (into sp);
- * returns the first index of the right side. */
+ * computing both sides' boxes and centroid boxes (into sp); returns the
+ * first index of the right side.
+ *
+ * The permutation is Hoare's: the k-th reference from the left that goes
+ * right swaps with the k-th from the right that goes left.  The sides are
+ * found 64 references at a time as bit masks (no branch per reference, so
+ * no mispredicted side), the swaps taken from the masks' lowest bits; what
+ * is left when fewer than two blocks remain is scanned one at a time.  The
+ * boxes are folded afterwards in the order the one-at-a-time scan would
+ * fold them (the left side forwards, the right backwards: a min of -0 and
+ * +0 keeps the later one, so the order shows in the bits). */
+#define PART_BLOCK 64
+
+/* the index of the lowest set bit of x != 0 */
+static inline unsigned ctz64(uint64_t x)
+{
+#if defined(__GNUC__)
+    return (unsigned)__builtin_ctzll(x);
+#else
+    unsigned n = 0;
+    while (!(x & 1)) {
+        x >>= 1;
+        n++;
+    }
+    return n;
+#endif
+}
+
 static ALWAYS_INLINE size_t partition_impl(isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs,
                                            int a, unsigned plane, split *sp, bool clamp)
 {
     const float origin = bs->lo[a], scale = bs->scale[a], pl = (float)plane;
+    size_t i = begin, j = end;
+    uint64_t lm = 0, rm = 0; /* lm: refs[i + b] goes right; rm: refs[j - 1 - b] goes left */
+    bool have_l = false, have_r = false;
+    for (;;) {
+        if (!have_l) {
+            if (j - i < 2 * PART_BLOCK)
+                break;
+            for (unsigned b = 0; b < PART_BLOCK; b++)
+                lm |= (uint64_t)!goes_left(&refs[i + b], a, origin, scale, pl, clamp) << b;
+            have_l = true;
+        }
+        if (!have_r) {
+            if (j - i < 2 * PART_BLOCK)
+                break;
+            for (unsigned b = 0; b < PART_BLOCK; b++)
+                rm |= (uint64_t)goes_left(&refs[j - 1 - b], a, origin, scale, pl, clamp) << b;
+            have_r = true;
+        }
+        while (lm && rm) {
+            swap_ref(&refs[i + (size_t)ctz64(lm)], &refs[j - 1 - (size_t)ctz64(rm)]);
+            lm &= lm - 1;
+            rm &= rm - 1;
+        }
+        if (!lm) {
+            i += PART_BLOCK;
+            have_l = false;
+        }
+        if (!rm) {
+            j -= PART_BLOCK;
+            have_r = false;
+        }
+    }
+    /* the rest: refs before i + (first pending bit) go left, from j - (first pending bit) right */
+    if (have_l)
+        i += (size_t)ctz64(lm);
+    if (have_r)
+        j -= (size_t)ctz64(rm);
+    for (;;) {
+        while (i < j && goes_left(&refs[i], a, origin, scale, pl, clamp))
+            i++;
+        while (i < j && !goes_left(&refs[j - 1], a, origin, scale, pl, clamp))
+            j--;
+        if (i == j)
+            break;
+        swap_ref(&refs[i], &refs[j - 1]);
+        i++;
+        j--;
+    }
     const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
     v4 llo = pinf, lhi = ninf, lclo = pinf, lchi = ninf;
     v4 rlo = pinf, rhi = ninf, rclo = pinf, rchi = ninf;
-    size_t i = begin, j = end;
-    for (;;) {
-        while (i < j && goes_left(&refs[i], a, origin, scale, pl, clamp)) {
-            const v4 lo = v4_load3(refs[i].lo), hi = v4_load3(refs[i].hi), c = centroid_of(lo, hi, clamp);
-            llo = v4_min(llo, lo);
-            lhi = v4_max(lhi, hi);
-            lclo = v4_min(lclo, c);
-            lchi = v4_max(lchi, c);
-            i++;
-        }
-        while (i < j && !goes_left(&refs[j - 1], a, origin, scale, pl, clamp)) {
-            const v4 lo = v4_load3(refs[j - 1].lo), hi = v4_load3(refs[j - 1].hi), c = centroid_of(lo, hi, clamp);
-            rlo = v4_min(rlo, lo);
-            rhi = v4_max(rhi, hi);
-            rclo = v4_min(rclo, c);
-            rchi = v4_max(rchi, c);
-            j--;
-        }
-        if (i == j)
-            break;
-        /* refs[i] goes right, refs[j - 1] left (i < j - 1: the scans stopped on different refs) */
-        swap_ref(&refs[i], &refs[j - 1]);
-        {
-            const v4 lo = v4_load3(refs[i].lo), hi = v4_load3(refs[i].hi), c = centroid_of(lo, hi, clamp);
-            llo = v4_min(llo, lo);
-            lhi = v4_max(lhi, hi);
-            lclo = v4_min(lclo, c);
-            lchi = v4_max(lchi, c);
-        }
-        {
-            const v4 lo = v4_load3(refs[j - 1].lo), hi = v4_load3(refs[j - 1].hi), c = centroid_of(lo, hi, clamp);
-            rlo = v4_min(rlo, lo);
-            rhi = v4_max(rhi, hi);
-            rclo = v4_min(rclo, c);
-            rchi = v4_max(rchi, c);
-        }
-        i++;
-        j--;
+    for (size_t k = begin; k < i; k++) {
+        const v4 lo = v4_load3(refs[k].lo), hi = v4_load3(refs[k].hi), c = centroid_of(lo, hi, clamp);
+        llo = v4_min(llo, lo);
+        lhi = v4_max(lhi, hi);
+        lclo = v4_min(lclo, c);
+        lchi = v4_max(lchi, c);
+    }
+    for (size_t k = end; k > i; k--) {
+        const v4 lo = v4_load3(refs[k - 1].lo), hi = v4_load3(refs[k - 1].hi), c = centroid_of(lo, hi, clamp);
+        rlo = v4_min(rlo, lo);
+        rhi = v4_max(rhi, hi);
+        rclo = v4_min(rclo, c);
+        rchi = v4_max(rchi, c);
     }
     v4_to_box(llo, lhi, &sp->lb);
     v4_to_box(lclo, lchi, &sp->lc);
@@ -647,6 +731,64 @@ static void small_write(const build_ctx *ctx, const small_tree *st, const uint8_
         ctx->refs[pos + i] = st->ref[mem[i]];
 }
 
+/* cost[k - 1], k in 1..n-1: the SAH cost (half areas times counts, in
+ * float) of splitting the order o of n references before its k-th: the
+ * bounds of the prefixes and suffixes are grown one reference at a time,
+ * their half areas (e0 e1 + e2 e0) + e1 e2 computed four at a time. */
+static void small_costs(const small_tree *st, const uint8_t *o, size_t n, float cost[SMALL_EXACT])
+{
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+#if defined(__SSE2__)
+    /* extents of the prefix [0, k) and suffix [k, n) at index k - 1; the
+     * lanes past n - 1 are zero (their costs are never read) */
+    v4 el[SMALL_EXACT], er[SMALL_EXACT];
+    v4 l = pinf, h = ninf;
+    for (size_t k = n - 1; k >= 1; k--) {
+        l = v4_min(l, st->lo[o[k]]);
+        h = v4_max(h, st->hi[o[k]]);
+        er[k - 1] = v4_sub(h, l);
+    }
+    l = pinf;
+    h = ninf;
+    for (size_t k = 1; k < n; k++) {
+        l = v4_min(l, st->lo[o[k - 1]]);
+        h = v4_max(h, st->hi[o[k - 1]]);
+        el[k - 1] = v4_sub(h, l);
+    }
+    const size_t m = n - 1, m4 = (m + 3) & ~(size_t)3;
+    for (size_t i = m; i < m4; i++)
+        el[i] = er[i] = _mm_setzero_ps();
+    __m128 kf = _mm_setr_ps(1.0f, 2.0f, 3.0f, 4.0f), rf = _mm_sub_ps(_mm_set1_ps((float)n), kf);
+    const __m128 four = _mm_set1_ps(4.0f);
+    for (size_t i = 0; i < m4; i += 4) {
+        __m128 x0 = el[i], x1 = el[i + 1], x2 = el[i + 2], x3 = el[i + 3];
+        _MM_TRANSPOSE4_PS(x0, x1, x2, x3);
+        const __m128 hl = _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, x1), _mm_mul_ps(x2, x0)), _mm_mul_ps(x1, x2));
+        __m128 y0 = er[i], y1 = er[i + 1], y2 = er[i + 2], y3 = er[i + 3];
+        _MM_TRANSPOSE4_PS(y0, y1, y2, y3);
+        const __m128 hr = _mm_add_ps(_mm_add_ps(_mm_mul_ps(y0, y1), _mm_mul_ps(y2, y0)), _mm_mul_ps(y1, y2));
+        _mm_storeu_ps(cost + i, _mm_add_ps(_mm_mul_ps(hl, kf), _mm_mul_ps(hr, rf)));
+        kf = _mm_add_ps(kf, four);
+        rf = _mm_sub_ps(rf, four);
+    }
+#else
+    float right_cost[SMALL_EXACT];
+    v4 l = pinf, h = ninf;
+    for (size_t k = n - 1; k >= 1; k--) {
+        l = v4_min(l, st->lo[o[k]]);
+        h = v4_max(h, st->hi[o[k]]);
+        right_cost[k] = v4_half_area(v4_sub(h, l)) * (float)(n - k);
+    }
+    l = pinf;
+    h = ninf;
+    for (size_t k = 1; k < n; k++) {
+        l = v4_min(l, st->lo[o[k - 1]]);
+        h = v4_max(h, st->hi[o[k - 1]]);
+        cost[k - 1] = v4_half_area(v4_sub(h, l)) * (float)k + right_cost[k];
+    }
+#endif
+}
+
 /* The node of the references mem[0..n) (ord: the same, sorted on each
  * axis) that go to refs[pos, pos + n). */
 static void small_rec(const build_ctx *ctx, job *t, binset *bins, const small_tree *st, isect_bvh_node *node,
@@ -681,37 +823,33 @@ static void small_rec(const build_ctx *ctx, job *t, binset *bins, const small_tr
     }
     best_split best = {-1, 0, INFINITY};
     if (n > 1) {
-        float best_cost = INFINITY;
-        size_t best_imb = SIZE_MAX;
+        /* the best split is the least (cost, imbalance, axis, plane): the
+         * more balanced split on equal costs, then the lower axis and
+         * plane.  The costs are non-negative finite floats, so their bits
+         * order like their values, and the whole comparison is one of
+         * 64-bit keys (no branch per candidate) */
+        uint64_t best_key = UINT64_MAX;
         for (int a = 0; a < 3; a++) {
             if (!active[a])
                 continue;
-            const uint8_t *o = ord[a];
-            float right_cost[SMALL_EXACT];
-            v4 l = pinf, h = ninf;
-            for (size_t k = n - 1; k >= 1; k--) {
-                l = v4_min(l, st->lo[o[k]]);
-                h = v4_max(h, st->hi[o[k]]);
-                right_cost[k] = v4_half_area(v4_sub(h, l)) * (float)(n - k);
-            }
-            l = pinf;
-            h = ninf;
+            float cost[SMALL_EXACT];
+            small_costs(st, ord[a], n, cost);
             for (size_t k = 1; k < n; k++) {
-                l = v4_min(l, st->lo[o[k - 1]]);
-                h = v4_max(h, st->hi[o[k - 1]]);
-                float c = v4_half_area(v4_sub(h, l)) * (float)k + right_cost[k];
-                if (c <= best_cost) {
-                    size_t imb = 2 * k > n ? 2 * k - n : n - 2 * k;
-                    if (c < best_cost || imb < best_imb) {
-                        best_cost = c;
-                        best_imb = imb;
-                        best.axis = a;
-                        best.plane = (unsigned)k;
-                    }
-                }
+                uint32_t bits;
+                memcpy(&bits, &cost[k - 1], sizeof bits);
+                const uint64_t imb = 2 * k > n ? 2 * k - n : n - 2 * k;
+                const uint64_t key = (uint64_t)bits << 32 | imb << 16 | (uint64_t)a << 8 | k;
+                best_key = key < best_key ? key : best_key;
             }
         }
-        best.cost = best_cost;
+        if (best_key != UINT64_MAX) { /* always: some axis is active */
+            const uint32_t bits = (uint32_t)(best_key >> 32);
+            float best_cost;
+            memcpy(&best_cost, &bits, sizeof best_cost);
+            best.axis = (int)((best_key >> 8) & 0xFF);
+            best.plane = (unsigned)(best_key & 0xFF);
+            best.cost = best_cost;
+        }
     }
     bool leaf = best.axis < 0;
     if (!leaf && n <= ctx->max_leaf) {
