@@ -209,14 +209,61 @@ static ALWAYS_INLINE void bin_refs_impl(const isect_prim_ref *refs, size_t begin
     }
 }
 
+/* as bin_refs_impl, the first half of the references into b and the second
+ * half into b2, one of each at a time: two references landing in the same
+ * bin (common: neighbouring references are spatially coherent) update
+ * different memory, so the second update need not wait for the first
+ * one's store.  Merging b2 into b afterwards gives the bins of one pass in
+ * order, ties between equal values (+-0) included: the later reference's
+ * value, as for the chunks of the parallel binning. */
+static ALWAYS_INLINE void bin_refs2_impl(const isect_prim_ref *refs, size_t begin, size_t end,
+                                         const bin_setup *bs, binset *b, binset *b2, bool clamp)
+{
+    const v4 origin = v4_set3(bs->lo[0], bs->lo[1], bs->lo[2]);
+    const v4 scale = v4_set3(bs->scale[0], bs->scale[1], bs->scale[2]);
+    const v4 top = v4_set1((float)(bs->nb - 1));
+    const size_t h = (end - begin) / 2;
+    for (size_t i = begin; i < begin + h; i++) {
+        const isect_prim_ref *r0 = &refs[i], *r1 = &refs[i + h];
+        const v4 lo0 = v4_load3(r0->lo), hi0 = v4_load3(r0->hi);
+        const v4 lo1 = v4_load3(r1->lo), hi1 = v4_load3(r1->hi);
+        int32_t k0[4], k1[4];
+        v4_trunc(bin_coord(centroid_of(lo0, hi0, clamp), origin, scale, top), k0);
+        v4_trunc(bin_coord(centroid_of(lo1, hi1, clamp), origin, scale, top), k1);
+        for (int a = 0; a < 3; a++) {
+            b->lo[a][k0[a]] = v4_min(b->lo[a][k0[a]], lo0);
+            b->hi[a][k0[a]] = v4_max(b->hi[a][k0[a]], hi0);
+            b->n[a][k0[a]]++;
+            b2->lo[a][k1[a]] = v4_min(b2->lo[a][k1[a]], lo1);
+            b2->hi[a][k1[a]] = v4_max(b2->hi[a][k1[a]], hi1);
+            b2->n[a][k1[a]]++;
+        }
+    }
+    if (begin + 2 * h < end) /* the last reference of an odd count, in the second half */
+        bin_refs_impl(refs, end - 1, end, bs, b2, clamp);
+}
+
+/* nodes of at least this many references are binned into two binsets */
+#define BIN2_MIN 256
+
 /* clamp: the centroids need clamping to +-FLT_MAX/2 (the node's box is not within) */
 static void bin_refs(const isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs, binset *b,
                      bool clamp)
 {
-    if (clamp)
+    if (end - begin >= BIN2_MIN) {
+        /* min, max and sums: the merged bins are those of one binset */
+        binset b2;
+        bins_clear(&b2, bs->nb);
+        if (clamp)
+            bin_refs2_impl(refs, begin, end, bs, b, &b2, true);
+        else
+            bin_refs2_impl(refs, begin, end, bs, b, &b2, false);
+        bins_merge(b, &b2, bs->nb);
+    } else if (clamp) {
         bin_refs_impl(refs, begin, end, bs, b, true);
-    else
+    } else {
         bin_refs_impl(refs, begin, end, bs, b, false);
+    }
 }
 
 typedef struct par_bin_job {
