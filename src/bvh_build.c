@@ -53,7 +53,8 @@ static double node_area(const isect_bvh_node *n)
     return box_area(&b);
 }
 
-static void compute_stats(const struct isect_bvh *bvh, isect_scene_stats *st)
+/* the statistics that need no walk of the tree */
+static void size_stats(const struct isect_bvh *bvh, isect_scene_stats *st)
 {
     st->sah_cost = 0.0;
     st->node_count = bvh->node_count ? bvh->node_count - 1 : 0; /* not the padding slot */
@@ -63,6 +64,11 @@ static void compute_stats(const struct isect_bvh *bvh, isect_scene_stats *st)
     st->accel_bytes = sizeof *bvh + bvh->node_count * sizeof(isect_bvh_node) +
                       bvh->prim_count * sizeof(isect_bvh_prim);
     st->reference_count = bvh->prim_count; /* > the valid count only with spatial splits */
+}
+
+static void compute_stats(const struct isect_bvh *bvh, isect_scene_stats *st)
+{
+    size_stats(bvh, st);
     if (!bvh->node_count)
         return;
     const double root_area = node_area(&bvh->nodes[0]);
@@ -137,8 +143,14 @@ void isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *re
     bvh->prims = prims;
     bvh->refs = refs;
     bvh->prim_count = count;
-    compute_stats(bvh, &s->stats);
-    bvh->depth = (unsigned)s->stats.max_depth;
+    if (prims) {
+        compute_stats(bvh, &s->stats);
+        bvh->depth = (unsigned)s->stats.max_depth;
+    } else {
+        /* the tree is only built to be collapsed: the collapse walks every
+         * node anyway and adds the rest (isect__wide_from_bvh_stats) */
+        size_stats(bvh, &s->stats);
+    }
     s->bvh = bvh;
 }
 

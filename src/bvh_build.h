@@ -115,6 +115,14 @@ void isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *re
                        isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
                        unsigned threads);
 
+/* isect__wide_from_bvh (wide.h) for a tree that isect__bvh_finish handed
+ * over without leaf copies, whose statistics it left incomplete: the
+ * collapse's first walk over the binary nodes also fills st's sah_cost,
+ * leaf_count, max_depth and max_leaf_primitives (the same sums, in the same
+ * order, as for a tree with leaf copies) and b->depth. */
+isect_status isect__wide_from_bvh_stats(const isect_scene *s, struct isect_bvh *b, struct isect_wide_bvh *w,
+                                        isect_scene_stats *st);
+
 /* Index of a new child pair (even) at the end of a growable node array
  * (*used nodes of *cap), or 0 when out of memory. */
 uint32_t isect__bvh_node_pair(const isect_allocator *alloc, isect_bvh_node **nodes, size_t *used, size_t *cap);

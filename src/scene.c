@@ -5,6 +5,7 @@
  */
 #include "internal.h"
 #include "wide.h"
+#include "bvh_build.h"
 
 #include <stdlib.h>
 
@@ -62,7 +63,7 @@ static isect_status build_wide(isect_scene *s)
     s->wide = isect__alloc(&s->alloc, sizeof *s->wide);
     if (!s->wide)
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory (wide BVH)");
-    isect_status st = isect__wide_from_bvh(s, s->bvh, s->wide);
+    isect_status st = isect__wide_from_bvh_stats(s, s->bvh, s->wide, &s->stats);
     if (st != ISECT_OK) {
         isect__free(&s->alloc, s->wide);
         s->wide = NULL;

@@ -14,6 +14,7 @@
  */
 #include "wide.h"
 #include "bvh.h"
+#include "bvh_build.h"
 
 #include <float.h>
 #include <stdio.h>
@@ -541,6 +542,46 @@ static uint32_t count_subtree(collapse *c, uint32_t node)
     return n;
 }
 
+/* The tree statistics of bvh_build.c's compute_stats, gathered by
+ * count_stats: the same terms summed in the same (pre)order. */
+typedef struct tree_stats {
+    isect_scene_stats *st;
+    double root_area;
+} tree_stats;
+
+static double bvh_node_area(const isect_bvh_node *n)
+{
+    bbox b;
+    memcpy(b.lo, n->lo, sizeof b.lo);
+    memcpy(b.hi, n->hi, sizeof b.hi);
+    return box_area(&b);
+}
+
+/* count_subtree for bvh_build.c's tree (c->bn), with the statistics */
+static uint32_t count_stats(collapse *c, tree_stats *ts, uint32_t node, unsigned depth)
+{
+    const isect_bvh_node *nd = &c->bn[node];
+    isect_scene_stats *st = ts->st;
+    const double ratio = ts->root_area > 0.0 ? bvh_node_area(nd) / ts->root_area : 1.0;
+    if (depth > st->max_depth)
+        st->max_depth = depth;
+    uint32_t n;
+    if (nd->count) {
+        n = nd->count;
+        st->leaf_count++;
+        st->sah_cost += ratio * SAH_ISECT * n;
+        if (n > st->max_leaf_primitives)
+            st->max_leaf_primitives = n;
+    } else {
+        st->sah_cost += ratio * SAH_TRAV;
+        const uint32_t l = nd->index;
+        n = count_stats(c, ts, l, depth + 1);
+        n += count_stats(c, ts, l + 1, depth + 1);
+    }
+    c->plan[node].count = n;
+    return n;
+}
+
 /* The plan's tasks: maximal binary subtrees of at most task_max
  * primitives, in DFS order (out may be NULL: count only). */
 static void find_plan_tasks(collapse *c, uint32_t node, uint32_t *out, size_t *n)
@@ -640,7 +681,7 @@ static void free_plan(collapse *c)
 /* The collapse of the binary tree seen through v, or of bvh_build.c's tree
  * b (read directly; v then describes the same tree). */
 static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, const struct isect_bvh *b,
-                               isect_wide_bvh *w)
+                               isect_wide_bvh *w, isect_scene_stats *stats)
 {
     memset(w, 0, sizeof *w);
     w->root = ISECT_CHILD_EMPTY;
@@ -679,7 +720,13 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
      * the tree only, never on the thread count, so the wide tree is the
      * same for any number of threads.
      */
-    const size_t total = count_subtree(&c, v->root);
+    size_t total;
+    if (stats && c.bn) {
+        tree_stats ts = {stats, bvh_node_area(&c.bn[v->root])};
+        total = count_stats(&c, &ts, v->root, 1);
+    } else {
+        total = count_subtree(&c, v->root);
+    }
     c.task_max = (uint32_t)(total / 32 > COLLAPSE_TASK_MIN ? total / 32 : COLLAPSE_TASK_MIN);
     const unsigned threads = isect__resolve_threads(s->options.threads);
     size_t np = 0;
@@ -780,7 +827,7 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
 
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w)
 {
-    return wide_build(s, v, NULL, w);
+    return wide_build(s, v, NULL, w, NULL);
 }
 
 void isect__wide_release(const isect_scene *s, isect_wide_bvh *w)
@@ -837,5 +884,15 @@ isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *
 {
     isect_bvh2_view v = {b, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
                          bvh2_leaf_prims, bvh2_prim};
-    return wide_build(s, &v, b, w);
+    return wide_build(s, &v, b, w, NULL);
+}
+
+isect_status isect__wide_from_bvh_stats(const isect_scene *s, struct isect_bvh *b, isect_wide_bvh *w,
+                                        isect_scene_stats *st)
+{
+    isect_bvh2_view v = {b, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
+                         bvh2_leaf_prims, bvh2_prim};
+    isect_status r = wide_build(s, &v, b, w, st);
+    b->depth = (unsigned)st->max_depth;
+    return r;
 }
