@@ -553,7 +553,9 @@ static ALWAYS_INLINE bool goes_left(const isect_prim_ref *r, int a, float origin
  * right swaps with the k-th from the right that goes left.  The sides are
  * found 64 references at a time as bit masks (no branch per reference, so
  * no mispredicted side), the swaps taken from the masks' lowest bits; what
- * is left when fewer than two blocks remain is scanned one at a time.  The
+ * is left when fewer than two blocks remain (all of a node of fewer than
+ * 128) takes one pair of masks of up to 127 bits, the swaps from the
+ * right-goers' lowest and the left-goers' highest bits.  The
  * boxes are folded afterwards in the order the one-at-a-time scan would
  * fold them (the left side forwards, the right backwards: a min of -0 and
  * +0 keeps the later one, so the order shows in the bits). */
@@ -570,6 +572,31 @@ static inline unsigned ctz64(uint64_t x)
         x >>= 1;
         n++;
     }
+    return n;
+#endif
+}
+
+/* the index of the highest set bit of x != 0 */
+static inline unsigned hibit64(uint64_t x)
+{
+#if defined(__GNUC__)
+    return 63u - (unsigned)__builtin_clzll(x);
+#else
+    unsigned n = 0;
+    while (x >>= 1)
+        n++;
+    return n;
+#endif
+}
+
+static inline unsigned popcount64(uint64_t x)
+{
+#if defined(__GNUC__)
+    return (unsigned)__builtin_popcountll(x);
+#else
+    unsigned n = 0;
+    for (; x; x &= x - 1)
+        n++;
     return n;
 #endif
 }
@@ -615,16 +642,31 @@ static ALWAYS_INLINE size_t partition_impl(isect_prim_ref *refs, size_t begin, s
         i += (size_t)ctz64(lm);
     if (have_r)
         j -= (size_t)ctz64(rm);
-    for (;;) {
-        while (i < j && goes_left(&refs[i], a, origin, scale, pl, clamp))
-            i++;
-        while (i < j && !goes_left(&refs[j - 1], a, origin, scale, pl, clamp))
-            j--;
-        if (i == j)
-            break;
-        swap_ref(&refs[i], &refs[j - 1]);
-        i++;
-        j--;
+    /* fewer than 2 PART_BLOCK references are left: the sides of all of
+     * them as two masks (r: goes right, l: goes left), and the swaps the
+     * one-at-a-time scan makes: the k-th right-goer from the front with the
+     * k-th left-goer from the back, while the first is before the second */
+    {
+        const size_t n = j - i;
+        uint64_t r[2] = {0, 0};
+        for (size_t x = 0; x < n && x < 64; x++)
+            r[0] |= (uint64_t)!goes_left(&refs[i + x], a, origin, scale, pl, clamp) << x;
+        for (size_t x = 64; x < n; x++)
+            r[1] |= (uint64_t)!goes_left(&refs[i + x], a, origin, scale, pl, clamp) << (x - 64);
+        uint64_t l[2];
+        l[0] = ~r[0] & (n >= 64 ? ~(uint64_t)0 : (((uint64_t)1 << n) - 1));
+        l[1] = n > 64 ? ~r[1] & (((uint64_t)1 << (n - 64)) - 1) : 0;
+        const size_t left = popcount64(l[0]) + popcount64(l[1]);
+        while ((r[0] | r[1]) && (l[0] | l[1])) {
+            const size_t p = r[0] ? ctz64(r[0]) : 64 + ctz64(r[1]);
+            const size_t q = l[1] ? 64 + hibit64(l[1]) : hibit64(l[0]);
+            if (p > q)
+                break;
+            swap_ref(&refs[i + p], &refs[i + q]);
+            r[p >> 6] &= ~((uint64_t)1 << (p & 63));
+            l[q >> 6] &= ~((uint64_t)1 << (q & 63));
+        }
+        i += left;
     }
     const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
     v4 llo = pinf, lhi = ninf, lclo = pinf, lchi = ninf;
