@@ -196,8 +196,10 @@ typedef struct bounds_job {
     isect_prim_ref *refs; /* indexed by the scene-wide primitive index */
     size_t chunk;
     bool pad;
+    bool check; /* a shared index buffer: check its indices first */
     float lo[BOUNDS_CHUNKS][3], hi[BOUNDS_CHUNKS][3];
     size_t invalid[BOUNDS_CHUNKS];
+    size_t bad[BOUNDS_CHUNKS]; /* check: the chunk's first index >= vertex_count (its position), or SIZE_MAX */
 } bounds_job;
 
 static void bounds_range(void *ctx, size_t first, size_t last)
@@ -209,9 +211,19 @@ static void bounds_range(void *ctx, size_t first, size_t last)
         const size_t begin = c * job->chunk;
         const size_t end = g->prim_count - begin < job->chunk ? g->prim_count : begin + job->chunk;
         float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-        size_t invalid = 0;
+        size_t invalid = 0, bad = SIZE_MAX;
         for (size_t i = begin; i < end; i++) {
             isect_prim_ref *r = &job->refs[g->prim_offset + i];
+            if (job->check) {
+                const uint32_t *ix = isect__triangle(g, (uint32_t)i);
+                if (ix[0] >= g->vertex_count || ix[1] >= g->vertex_count || ix[2] >= g->vertex_count) {
+                    if (bad == SIZE_MAX)
+                        bad = 3 * i + (ix[0] >= g->vertex_count ? 0 : ix[1] >= g->vertex_count ? 1 : 2);
+                    g->valid[i] = 0;
+                    r->geom_id = ISECT_INVALID_ID;
+                    continue; /* the commit fails: nothing else is read */
+                }
+            }
             bool ok = isect__prim_bounds(g, (uint32_t)i, r->lo, r->hi);
             g->valid[i] = ok;
             r->geom_id = ok ? g->id : ISECT_INVALID_ID;
@@ -230,6 +242,7 @@ static void bounds_range(void *ctx, size_t first, size_t last)
         memcpy(job->lo[c], lo, sizeof lo);
         memcpy(job->hi[c], hi, sizeof hi);
         job->invalid[c] = invalid;
+        job->bad[c] = bad;
     }
 }
 
@@ -250,18 +263,6 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
     if (o.quality != ISECT_BUILD_DEFAULT && o.quality != ISECT_BUILD_FAST && o.quality != ISECT_BUILD_HIGH)
         return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: unknown build quality %d", fn,
                            (int)o.quality);
-
-    /* shared index buffers are checked now: they may have been filled after the add call */
-    for (uint32_t gi = 0; gi < s->geom_count; gi++) {
-        const isect_geometry *g = &s->geoms[gi];
-        if (g->kind != ISECT_GEOM_TRIANGLES || g->owned_b)
-            continue;
-        for (size_t i = 0; i < 3 * (size_t)g->prim_count; i++)
-            if (g->indices[i] >= g->vertex_count)
-                return isect__fail(ISECT_ERROR_OUT_OF_RANGE,
-                                   "%s: geometry %u, triangle %zu uses vertex %u, but there are %zu vertices",
-                                   fn, gi, i / 3, g->indices[i], g->vertex_count);
-    }
 
     isect_prim_ref *refs = isect__alloc_array(&s->alloc, s->prim_count, sizeof *refs);
     if (!refs)
@@ -292,11 +293,26 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
         job->g = g;
         job->refs = refs;
         job->pad = o.accel == ISECT_ACCEL_BVH;
+        /* shared index buffers are checked now (they may have been filled
+         * after the add call), in the bounds pass that reads them anyway */
+        job->check = g->kind == ISECT_GEOM_TRIANGLES && !g->owned_b;
         job->chunk = g->prim_count / BOUNDS_CHUNKS + 1;
         if (job->chunk < 4096)
             job->chunk = 4096;
         const size_t chunks = (g->prim_count + job->chunk - 1) / job->chunk;
         isect__parallel_for(chunks, 1, threads, bounds_range, job);
+        if (job->check) {
+            size_t bad = SIZE_MAX;
+            for (size_t c = 0; c < chunks; c++)
+                bad = job->bad[c] < bad ? job->bad[c] : bad;
+            if (bad != SIZE_MAX) {
+                free_valid(s);
+                isect__free(&s->alloc, refs);
+                return isect__fail(ISECT_ERROR_OUT_OF_RANGE,
+                                   "%s: geometry %u, triangle %zu uses vertex %u, but there are %zu vertices",
+                                   fn, gi, bad / 3, g->indices[bad], g->vertex_count);
+            }
+        }
         for (size_t c = 0; c < chunks; c++) {
             for (int k = 0; k < 3; k++) {
                 st->bounds_lower[k] = isect__minf(st->bounds_lower[k], job->lo[c][k]);
