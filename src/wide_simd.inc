@@ -51,11 +51,11 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
      * rays take the exact sub-then-multiply test (node_test).
      */
     const float k = 0x1p-21f;
-    /* the three axes at once, lane by lane the same float operations as
-     * the scalar expressions in the comments (lane 3 is unused) */
-    /* element by element: r was just written by isect__prepare_ray, and a
-     * 16-byte load across its separate stores would wait for them to retire
-     * (no store-to-load forwarding) */
+    /* The three axes at once, lane by lane the same float operations as
+     * the scalar expressions in the comments (lane 3 is unused).  The ray
+     * is read element by element: r was just written by
+     * isect__prepare_ray, and a 16-byte load across its separate stores
+     * would wait for them to retire (no store-to-load forwarding). */
     const __m128 o = _mm_setr_ps(r->ray.org[0], r->ray.org[1], r->ray.org[2], 0.0f);
     const __m128 d = _mm_setr_ps(r->ray.dir[0], r->ray.dir[1], r->ray.dir[2], 1.0f);
     const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), d);              /* 1 / dir */
@@ -278,6 +278,39 @@ leaf_triangles_occluded(const isect_block8 *bl, uint32_t ntri, const simd_ray *q
     return false;
 }
 
+/* A node with several hit children (the first is lane i, the others in
+ * mask): returns the one to visit next, the nearest (nearest = true) or
+ * the farthest, kept in registers (pushing it and popping it straight back
+ * would put a store-to-load forward on the path to the next node's load),
+ * and pushes the others sorted so that the next best is on top. */
+static inline __attribute__((always_inline)) stack_entry
+push_hit_children(const isect_node8 *n, int i, unsigned mask, __m256 tn, stack_entry *stack, int *sp,
+                  const bool nearest)
+{
+    float tns[8];
+    _mm256_storeu_ps(tns, tn);
+    const int base = *sp;
+    int top = base;
+    stack_entry cur = {n->child[i], n->aux[i], tns[i]};
+    for (; mask; mask &= mask - 1) {
+        i = __builtin_ctz(mask);
+        stack_entry c = {n->child[i], n->aux[i], tns[i]};
+        if (nearest ? c.tnear < cur.tnear : c.tnear > cur.tnear) {
+            const stack_entry t = cur;
+            cur = c;
+            c = t;
+        }
+        int j = top++;
+        while (j > base && (nearest ? stack[j - 1].tnear < c.tnear : stack[j - 1].tnear > c.tnear)) {
+            stack[j] = stack[j - 1];
+            j--;
+        }
+        stack[j] = c;
+    }
+    *sp = top;
+    return cur;
+}
+
 static inline __attribute__((always_inline)) bool
 intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray q,
                isect_hit *best, const bool fast)
@@ -308,30 +341,8 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
                                   _mm256_cvtss_f32(_mm256_permutevar8x32_ps(tn, _mm256_set1_epi32(i)))};
                 continue;
             }
-            float tns[8];
-            _mm256_storeu_ps(tns, tn);
-            /* several: the nearest is visited next and stays in registers
-             * (popping it back from the stack would put a store-to-load
-             * forwarding on the path to the next node's load); the others
-             * are pushed sorted, the nearest of them on top */
-            const int base = sp;
-            stack_entry cur = {n->child[i], n->aux[i], tns[i]};
-            for (; mask; mask &= mask - 1) {
-                i = __builtin_ctz(mask);
-                stack_entry c = {n->child[i], n->aux[i], tns[i]};
-                if (c.tnear < cur.tnear) {
-                    const stack_entry t = cur;
-                    cur = c;
-                    c = t;
-                }
-                int j = sp++;
-                while (j > base && stack[j - 1].tnear < c.tnear) {
-                    stack[j] = stack[j - 1];
-                    j--;
-                }
-                stack[j] = c;
-            }
-            e = cur;
+            /* several: the nearest is visited next, the others pushed */
+            e = push_hit_children(n, i, mask, tn, stack, &sp, true);
         }
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
@@ -390,27 +401,7 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
              * Sponza's shadow rays against lane order, bunny and dragon
              * unchanged (BENCHMARKS.md); nearest first was 40% slower.
              */
-            float tns[8];
-            _mm256_storeu_ps(tns, tn);
-            /* the farthest goes next, from registers (as in intersect_impl) */
-            const int base = sp;
-            stack_entry cur = {n->child[i], n->aux[i], tns[i]};
-            for (; mask; mask &= mask - 1) {
-                i = __builtin_ctz(mask);
-                stack_entry c = {n->child[i], n->aux[i], tns[i]};
-                if (c.tnear > cur.tnear) {
-                    const stack_entry t = cur;
-                    cur = c;
-                    c = t;
-                }
-                int j = sp++;
-                while (j > base && stack[j - 1].tnear > c.tnear) {
-                    stack[j] = stack[j - 1];
-                    j--;
-                }
-                stack[j] = c;
-            }
-            e = cur;
+            e = push_hit_children(n, i, mask, tn, stack, &sp, false);
         }
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
