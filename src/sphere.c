@@ -13,8 +13,6 @@
  */
 #include "internal.h"
 
-#include <float.h>
-
 bool isect__sphere_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3])
 {
     const float *s = isect__sphere(g, prim);
@@ -22,18 +20,20 @@ bool isect__sphere_bounds(const isect_geometry *g, uint32_t prim, float lo[3], f
     if (!isfinite(s[0]) || !isfinite(s[1]) || !isfinite(s[2]) || !isfinite(r) || !(r > 0.0f))
         return false;
     for (int i = 0; i < 3; i++) {
-        if (!isfinite(s[i] - r) || !isfinite(s[i] + r))
-            return false;
         /* The ray/sphere test (double) accepts a ray passing within its
          * rounding error of the sphere, about 1e-16 of |org - c| + r.  An
          * ulp of s - r is no bound for that when s - r cancels to ~0 (a
          * ray grazing the sphere at 1e-20 outside the box of (0.25, 0.5, 0)
          * r 0.5 was hit by the scan and culled by the BVH), so pad by 2^-20
          * of the sphere's magnitude; the BVH's relative slab margin covers
-         * far-away origins. */
+         * far-away origins.  The pad also exceeds the rounding of s -+ r, so
+         * a box side beyond +-FLT_MAX overflows to +-inf rather than
+         * rounding to +-FLT_MAX: the double test hits a sphere centred at
+         * FLT_MAX beyond FLT_MAX, and a box clamped there would cull those
+         * hits (the BVH takes infinite boxes, as for user geometry). */
         float pad = (fabsf(s[i]) + r) * 0x1p-20f;
-        lo[i] = isect__maxf((s[i] - r) - pad, -FLT_MAX);
-        hi[i] = isect__minf((s[i] + r) + pad, FLT_MAX);
+        lo[i] = (s[i] - r) - pad;
+        hi[i] = (s[i] + r) + pad;
     }
     return true;
 }

@@ -7,7 +7,8 @@
  * scale (depth stress), infinite user bounds, the max_leaf_size bound, and
  * the hard rays for the slab test: zero direction components with origins
  * exactly on box planes (0 * inf = NaN), tmin = tmax at an exact hit, rays
- * in a triangle's plane, subnormal direction components, negative tmin.
+ * in a triangle's plane, subnormal direction components, negative tmin;
+ * spheres reaching past FLT_MAX.
  */
 #define _POSIX_C_SOURCE 200809L
 #include "test_bvh_common.h"
@@ -441,6 +442,48 @@ static void test_huge_rays(tu_rng *rng)
     ts_free(&t);
 }
 
+/* Spheres at the edge of the float range: centres at +-FLT_MAX (and 1e38),
+ * radii from 1 to 1e38.  Part of each sphere lies beyond FLT_MAX, where the
+ * double ray/sphere test still hits it (from an origin at FLT_MAX with a
+ * negative tmin, say); the BVH's boxes must reach past FLT_MAX (to inf) or
+ * they cull those hits.  Found by fuzz_scene (the ray and sphere of the
+ * first case below). */
+static void test_spheres_at_float_limit(tu_rng *rng)
+{
+    const float M = FLT_MAX;
+    const float centre[] = {M, -M, 1e38f, -2.5f, 0.0f};
+    const float radius[] = {1.0f, 3.5f, 1e30f, 1e38f};
+    tscene t = {0};
+    enum { NS = 120 };
+    float *sp = ts_spheres(&t, 's', rng, NS, 0, 1.0f); /* values replaced below */
+    sp[0] = M, sp[1] = M, sp[2] = -2.5f, sp[3] = 3.5f;
+    for (size_t i = 1; i < NS; i++)
+        for (int k = 0; k < 4; k++)
+            sp[4 * i + k] = k < 3 ? centre[tu_next(rng) % 5] : radius[tu_next(rng) % 4];
+    size_t nr = 3000;
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    rays[0] = (isect_ray){{M, M, -6.25f}, -8.0f, {-4.5f, -5.25f, -7.5f}, INFINITY};
+    for (size_t i = 1; i < nr; i++) {
+        isect_ray *r = &rays[i];
+        const float *c = &sp[4 * (tu_next(rng) % NS)];
+        for (int k = 0; k < 3; k++)
+            r->org[k] = (tu_next(rng) % 2) ? c[k] + tu_range(rng, -8.0f, 8.0f) * c[3] : centre[tu_next(rng) % 5];
+        tu_unit_vector(rng, r->dir);
+        r->tmin = (tu_next(rng) % 2) ? -INFINITY : 0.0f;
+        r->tmax = INFINITY;
+    }
+    compare_all(&t, rays, nr, "spheres at the float limit");
+    isect_build_options so = scan_opts();
+    isect_scene *ref = ts_build(&t, &so);
+    answers a = answers_of(ref, rays, nr);
+    CHECK(a.hits[0].geom_id == 0 && a.hits[0].prim_id == 0); /* the fuzzer's ray hits its sphere */
+    CHECK(answers_hits(&a) > nr / 10);
+    answers_free(&a);
+    isect_scene_release(ref);
+    free(rays);
+    ts_free(&t);
+}
+
 int main(void)
 {
     tu_rng rng;
@@ -456,5 +499,6 @@ int main(void)
     test_infinite_bounds(&rng);
     test_slab_edge_cases(&rng);
     test_huge_rays(&rng);
+    test_spheres_at_float_limit(&rng);
     return tu_finish("test_bvh_degenerate");
 }
