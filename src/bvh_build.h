@@ -138,6 +138,16 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
 isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
                                    size_t count, size_t max_refs, const isect_build_options *options,
                                    bool leaf_copies);
+/* The DEFAULT quality's binned-SAH subtree of refs[0, n) (n > 0, box nb,
+ * centroid box cb, its root at tree level `level`), built on the calling
+ * thread: the root into *root, its other nodes into nodes[0, 2 n - 2),
+ * refs reordered into leaf order.  Child indices come out relative to
+ * node_base (the index nodes[0] will have), leaf indices to ref_base (the
+ * index refs[0] will have).  Returns the number of nodes written to nodes.
+ * Allocates nothing. */
+size_t isect__bvh_sah_subtree(isect_prim_ref *refs, size_t n, const bbox *nb, const bbox *cb, unsigned max_leaf,
+                              unsigned level, isect_bvh_node *root, isect_bvh_node *nodes, size_t node_base,
+                              uint32_t ref_base);
 isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
                                      size_t count, unsigned threads, bool leaf_copies);
 

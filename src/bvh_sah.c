@@ -1126,6 +1126,36 @@ static int cmp_task_size(const void *pa, const void *pb)
     return a->begin < b->begin ? -1 : (a->begin > b->begin);
 }
 
+/* One subtree on the calling thread, for another builder's use (see
+ * bvh_build.h). */
+size_t isect__bvh_sah_subtree(isect_prim_ref *refs, size_t n, const bbox *nb, const bbox *cb, unsigned max_leaf,
+                              unsigned level, isect_bvh_node *root, isect_bvh_node *nodes, size_t node_base,
+                              uint32_t ref_base)
+{
+    build_ctx ctx;
+    memset(&ctx, 0, sizeof ctx);
+    ctx.refs = refs;
+    ctx.bins = 32;
+    ctx.max_leaf = max_leaf;
+    ctx.threads = 1;
+    ctx.task_max = n;
+    job t;
+    memset(&t, 0, sizeof t);
+    t.out = nodes;
+    t.base = node_base;
+    t.used = 2;
+    t.cap = 2 * n; /* at most n - 1 interior nodes: 2 n - 2 children */
+    binset bins;
+    build_rec(&ctx, &t, &bins, root, 0, n, nb, cb, level);
+    const size_t used = t.used - 2;
+    if (root->count)
+        root->index += ref_base;
+    for (size_t i = 0; i < used; i++)
+        if (nodes[i].count)
+            nodes[i].index += ref_base;
+    return used;
+}
+
 /* ------------------------------------------------------------ root box */
 
 typedef struct root_bounds_job {

@@ -26,8 +26,26 @@
  * within ISECT_BVH_MAX_DEPTH levels.  No child is ever empty: a spatial
  * split that would leave one side empty is dropped for the object split.
  *
- * The build is serial (one thread whatever options->threads says), hence
- * deterministic.
+ * Small subtrees: a subtree of fewer than SBVH_BINNED_BELOW (1024)
+ * references, or of fewer than 1/64 of the primitives in a smaller scene
+ * (so that small scenes still get spatial splits in their top six levels),
+ * is handed to bvh_sah.c's binned SAH builder (isect__bvh_sah_subtree: 32
+ * centroid bins, exact SAH below 16 references, no spatial splits);
+ * ISECT_SBVH_BINNED_BELOW in the environment sets another size, 0 for
+ * none.
+ * Spatial splits pay off near the top, where big triangles cross many
+ * nodes; measured in one process against spatial splits at every node
+ * (2026-12-13, two runs, BENCHMARKS.md "Spatial splits"), the handoff at
+ * 1024 made the one-thread build 2.0-4.5x faster (Crytek Sponza 822-865 ->
+ * 294-325 ms, dragon 3.0-3.2 -> 1.2-1.6 s, bunny 365 -> 80-85 ms), with
+ * fewer references (Sponza 64.9 -> 59.5 bytes per triangle), and traced
+ * -3..+7% against it (Sponza shadow +6-7%, primary -2..-3%, diffuse
+ * -2..+4%; bunny and dragon -1..+7%).
+ *
+ * Threads: the top (subtrees of more than task_max references) is built on
+ * the calling thread, the subtrees below it as tasks on the build threads;
+ * every split depends only on the subtree's references, so the tree is the
+ * same for any thread count.
  *
  * Why the clipped boxes are conservative.  The traversal finds a triangle
  * hit when the ray passes through a leaf box holding the triangle near the
@@ -98,6 +116,9 @@ typedef struct sbin {
 
 /* subtrees of at most max(n / 32, this) references are built as tasks */
 #define SBVH_TASK_MIN ((size_t)4096)
+/* subtrees of fewer than min(this, count / 64) references are built by
+ * bvh_sah.c without spatial splits (see the file comment) */
+#define SBVH_BINNED_BELOW ((size_t)1024)
 
 typedef struct sbvh_ctx {
     const isect_scene *s;
@@ -118,6 +139,9 @@ typedef struct sbvh_ctx {
      * references and records them as tasks (NULL in a task's context) */
     struct sbvh_task *tasks;
     size_t task_count, task_cap, task_max;
+    /* subtrees of fewer references are built by bvh_sah.c's binned SAH,
+     * without spatial splits (0: never) */
+    size_t binned_below;
     bool oom;
 } sbvh_ctx;
 
@@ -681,6 +705,26 @@ static size_t do_object(isect_prim_ref *refs, size_t n, const bbox *cb, const ob
 
 /* Build the subtree of the n references at c->pool[base] at node `slot`;
  * it may hold at most cap references, in c->pool[base, base + cap). */
+/* The subtree of refs[0, n) at node `slot` by bvh_sah.c's binned SAH. */
+static void build_binned(sbvh_ctx *c, uint32_t slot, isect_prim_ref *refs, size_t n, const bbox *nb,
+                         const bbox *cb, unsigned level)
+{
+    if (!isect__grow_array(c->alloc, (void **)&c->nodes, &c->node_cap, c->node_used, c->node_used + 2 * n - 2,
+                           sizeof *c->nodes) ||
+        !isect__grow_array(c->alloc, (void **)&c->out, &c->out_cap, c->out_used, c->out_used + n,
+                           sizeof *c->out)) {
+        c->oom = true;
+        c->nodes[slot].count = 1;
+        return;
+    }
+    isect_bvh_node root;
+    c->node_used += isect__bvh_sah_subtree(refs, n, nb, cb, c->max_leaf, level, &root, c->nodes + c->node_used,
+                                           c->node_used, (uint32_t)c->out_used);
+    c->nodes[slot] = root;
+    memcpy(c->out + c->out_used, refs, n * sizeof *refs);
+    c->out_used += n;
+}
+
 static void build(sbvh_ctx *c, uint32_t slot, size_t base, size_t n, size_t cap, unsigned level)
 {
     if (c->tasks && n <= c->task_max) {
@@ -714,6 +758,10 @@ static void build(sbvh_ctx *c, uint32_t slot, size_t base, size_t n, size_t cap,
     bool spatial = false;
     if (n <= 1 || ((!any || level >= ISECT_BVH_SAH_LEVELS) && n <= c->max_leaf)) {
         make_leaf(c, slot, refs, n);
+        return;
+    }
+    if (n < c->binned_below) {
+        build_binned(c, slot, refs, n, &nb, &cb, level);
         return;
     }
     if (!any || level >= ISECT_BVH_SAH_LEVELS) {
@@ -776,6 +824,21 @@ static void task_range(void *p, size_t begin, size_t end)
     }
 }
 
+/* The handoff size (see the file comment); the environment variable
+ * ISECT_SBVH_BINNED_BELOW, a decimal count, replaces it for tests and
+ * benchmarks (0: spatial splits are evaluated at every node). */
+static size_t binned_below(size_t count)
+{
+    const char *e = getenv("ISECT_SBVH_BINNED_BELOW");
+    if (e && *e >= '0' && *e <= '9') {
+        char *end;
+        unsigned long long v = strtoull(e, &end, 10);
+        if (*end == '\0')
+            return v > SIZE_MAX ? SIZE_MAX : (size_t)v;
+    }
+    return count / 64 < SBVH_BINNED_BELOW ? count / 64 : SBVH_BINNED_BELOW;
+}
+
 /* The first size of the top's task list (it grows when a lopsided top
  * makes more): about two tasks per task_max references. */
 static size_t task_bound(size_t max_refs, size_t task_max) { return 2 * (max_refs / task_max) + 2; }
@@ -799,6 +862,7 @@ isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_
      * build threads; the split depends on the tree only, so the tree is the
      * same for any thread count */
     c.task_max = count / 32 > SBVH_TASK_MIN ? count / 32 : SBVH_TASK_MIN;
+    c.binned_below = binned_below(count);
     c.task_cap = task_bound(max_refs, c.task_max);
     c.tasks = isect__alloc_array(alloc, c.task_cap, sizeof *c.tasks);
     c.node_cap = 2 * c.task_cap + 2; /* the top (new_pair grows it if need be) */

@@ -8,6 +8,8 @@
  * bounds the reference count, a negative budget gives the plain tree, the
  * build is the same for any thread count, the validator reports corrupted
  * trees, and Crytek Sponza from the shared scenes (skipped without them).
+ * The scenes are built both with spatial splits tried at every node and with
+ * the default handoff of small subtrees to the binned builder.
  * Sizes shrink with ISECT_TEST_SCALE.
  */
 #define _POSIX_C_SOURCE 200809L /* setenv */
@@ -156,7 +158,10 @@ static size_t check_scene(const char *name, const tscene *t, const isect_ray *ra
     return refs;
 }
 
-static void test_scenes(tu_rng *rng)
+/* every_node: spatial splits evaluated at every node (ISECT_SBVH_BINNED_BELOW=0,
+ * set by main), else the default handoff of small subtrees to the binned
+ * builder, where these small scenes may not duplicate at all */
+static void test_scenes(tu_rng *rng, bool every_node)
 {
     const size_t nrays = tu_scaled(6000);
     isect_ray *rays = malloc(nrays * sizeof *rays);
@@ -197,7 +202,7 @@ static void test_scenes(tu_rng *rng)
         size_t refs = check_scene(name, &t, rays, nrays);
         /* long diagonal triangles: spatial splits must duplicate some
          * references (about 3% at ISECT_TEST_SCALE 0.25, 6% at 1) */
-        if (kind == 2 || kind == 4)
+        if (every_node && (kind == 2 || kind == 4))
             CHECK_MSG(refs > valid_count(&st) + valid_count(&st) / 50,
                       "%s: spatial splits expected to duplicate references (%zu for %zu)", name, refs,
                       valid_count(&st));
@@ -259,8 +264,11 @@ static void test_budget(tu_rng *rng)
         CHECK_OK(isect_scene_commit(s, &o)); /* the scene stays usable */
         isect_scene_release(s);
     }
-    /* determinism: the same nodes and leaf order for 1, 2 and 4 threads */
-    {
+    /* determinism: the same nodes and leaf order for 1, 2 and 4 threads,
+     * with spatial splits at every node and with subtrees of fewer than 64
+     * references handed to the binned builder */
+    for (int handoff = 0; handoff < 2; handoff++) {
+        setenv("ISECT_SBVH_BINNED_BELOW", handoff ? "64" : "0", 1);
         isect_build_options o = high_opts(0.0f, 0, 1);
         isect_scene *a = ts_build(&t, &o);
         for (unsigned th = 2; th <= 4; th *= 2) {
@@ -276,6 +284,7 @@ static void test_budget(tu_rng *rng)
         }
         isect_scene_release(a);
     }
+    setenv("ISECT_SBVH_BINNED_BELOW", "0", 1);
     use_binary_traversal(false);
     ts_free(&t);
 }
@@ -492,9 +501,15 @@ int main(void)
 {
     tu_rng rng;
     tu_seed(&rng, 0x5B7A, 3);
-    test_scenes(&rng);
+    /* the properties of spatial splits themselves, on small scenes: split
+     * at every node */
+    setenv("ISECT_SBVH_BINNED_BELOW", "0", 1);
+    test_scenes(&rng, true);
     test_budget(&rng);
     test_corruption(&rng);
+    /* the default: small subtrees handed to the binned builder */
+    unsetenv("ISECT_SBVH_BINNED_BELOW");
+    test_scenes(&rng, false);
     test_sponza(&rng);
     return tu_finish("test_sbvh");
 }
