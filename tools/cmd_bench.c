@@ -6,6 +6,12 @@
  * --vs-embree, Embree 3 runs in the same process on the same rays right
  * after isect (same chunking, same threads), the ratio isect/Embree is
  * printed, and the hits are compared by the rules of PROTOCOL.md §5.
+ * With --b-quality and/or --b-env, a second isect scene B (another build
+ * quality, or an environment variable the library reads at commit, such as
+ * ISECT_KERNEL) is built from the same mesh and traced on the same rays,
+ * alternating with the first pass by pass: an A/B comparison of two
+ * configurations in one process, where the machine's drift between runs
+ * cannot masquerade as a difference.
  */
 #include "commands.h"
 #include "default_scene.h"
@@ -36,6 +42,11 @@ static const char *bench_usage =
     "  --ref DIR             check against `embree-peer gen` output in DIR: make shadow and\n"
     "                        diffuse rays from DIR/primary.hits, require every generated ray\n"
     "                        to equal DIR/*.rays bit for bit, compare hits with DIR/*.hits\n"
+    "  --b-quality fast|default|high   also build scene B with this quality, trace A and B\n"
+    "                        alternately pass by pass, print B's Mrays/s, B/A and how many\n"
+    "                        of B's hits differ from A's in any bit\n"
+    "  --b-env VAR=VALUE     scene B is committed with VAR=VALUE in the environment (e.g.\n"
+    "                        ISECT_KERNEL=avx2); alone, B has A's quality\n"
     "  --csv FILE            one row per (scene, set, threads)\n";
 
 #define MAX_THREAD_COUNTS 16
@@ -123,6 +134,10 @@ typedef struct bench_opts {
     uint64_t seed;
     isect_build_quality quality;
     bool vs_embree;
+    /* scene B (--b-quality, --b-env) */
+    bool with_b;
+    isect_build_quality b_quality;
+    const char *b_env; /* "VAR=VALUE" or NULL */
     FILE *csv;
 } bench_opts;
 
@@ -146,6 +161,69 @@ static double median_pass(bool embree, void *scene, const ray_set *s, tool_hit16
     return tool_median(tt, (size_t)repeat);
 }
 
+/* The median seconds of A's and of B's passes, alternated (one untimed
+ * warm-up pass each first). */
+static void median_pair(const isect_scene *a, const isect_scene *b, const ray_set *s, tool_hit16 *ha,
+                        tool_hit16 *hb, unsigned threads, long repeat, double *tt, double *tb, double *ma,
+                        double *mb)
+{
+    for (long r = -1; r < repeat; r++) {
+        const double x = tool_trace_pass(a, s->rays, ha, s->n, s->occluded, threads);
+        const double y = tool_trace_pass(b, s->rays, hb, s->n, s->occluded, threads);
+        if (r >= 0)
+            tt[r] = x, tb[r] = y;
+    }
+    *ma = tool_median(tt, (size_t)repeat);
+    *mb = tool_median(tb, (size_t)repeat);
+}
+
+/* Commit a scene of the mesh's triangles with `threads` threads and
+ * quality q, with env ("VAR=VALUE", or NULL) set in the environment during
+ * the commit only; the build time in *ms.  NULL on failure (the library's
+ * message in isect_last_error()). */
+static isect_scene *build_scene(const tool_mesh *mesh, unsigned threads, isect_build_quality q, const char *env,
+                                double *ms)
+{
+    char var[256] = "", *old = NULL;
+    bool had = false;
+    if (env) {
+        const char *eq = strchr(env, '=');
+        snprintf(var, sizeof var, "%.*s", (int)(eq - env), env);
+        const char *cur = getenv(var);
+        had = cur != NULL;
+        old = had ? strdup(cur) : NULL;
+        if ((had && !old) || setenv(var, eq + 1, 1) != 0) {
+            free(old);
+            return NULL;
+        }
+    }
+    isect_scene *scene = NULL;
+    isect_build_options bo;
+    isect_build_options_init(&bo);
+    bo.threads = threads;
+    bo.quality = q;
+    isect_status st = isect_scene_create(&scene);
+    if (st == ISECT_OK)
+        st = isect_scene_add_triangles(scene, mesh->vertices, mesh->vertex_count, 0, mesh->indices,
+                                       mesh->triangle_count, ISECT_BUFFER_SHARED, NULL);
+    const double b0 = tool_now();
+    if (st == ISECT_OK)
+        st = isect_scene_commit(scene, &bo);
+    *ms = (tool_now() - b0) * 1e3;
+    if (env) {
+        if (had)
+            setenv(var, old, 1);
+        else
+            unsetenv(var);
+        free(old);
+    }
+    if (st != ISECT_OK) {
+        isect_scene_release(scene);
+        return NULL;
+    }
+    return scene;
+}
+
 static int bench_scene(const char *path, const bench_opts *o)
 {
     const char *cmd = "bench";
@@ -154,9 +232,9 @@ static int bench_scene(const char *path, const bench_opts *o)
     int rc = TOOL_EXIT_FAIL;
     tool_mesh mesh = {0};
     isect_ray *primary = NULL, *shadow = NULL, *diffuse = NULL;
-    tool_hit16 *phits = NULL, *hits = NULL, *ehits = NULL, *ref[3] = {NULL, NULL, NULL};
-    double *tt = malloc((size_t)o->repeat * sizeof *tt);
-    isect_scene *scene = NULL;
+    tool_hit16 *phits = NULL, *hits = NULL, *ehits = NULL, *bhits = NULL, *ref[3] = {NULL, NULL, NULL};
+    double *tt = malloc(2 * (size_t)o->repeat * sizeof *tt);
+    isect_scene *scene = NULL, *scene_b = NULL;
 
     if (path ? !mesh_load(path, &mesh, err, sizeof err) : !default_scene_mesh(&mesh)) {
         tool_error(cmd, "%s", path ? err : "out of memory building the built-in scene");
@@ -194,7 +272,8 @@ static int bench_scene(const char *path, const bench_opts *o)
     phits = alloc64(np * sizeof *phits);
     hits = alloc64(np * sizeof *hits);
     ehits = o->vs_embree ? alloc64(np * sizeof *ehits) : NULL;
-    if (!tt || !primary || !phits || !hits || (o->vs_embree && !ehits)) {
+    bhits = o->with_b ? alloc64(np * sizeof *bhits) : NULL;
+    if (!tt || !primary || !phits || !hits || (o->vs_embree && !ehits) || (o->with_b && !bhits)) {
         tool_error(cmd, "out of memory");
         goto done;
     }
@@ -223,28 +302,29 @@ static int bench_scene(const char *path, const bench_opts *o)
            "isect_Mray/s");
     if (o->vs_embree)
         printf(" %10s %12s %7s %10s", "emb_build", "embree_Mr/s", "ratio", "disagree");
+    if (o->with_b)
+        printf(" %10s %7s %12s %7s %8s", "B_build_ms", "B_B/tri", "B_Mray/s", "B/A", "B_differ");
     printf("\n");
     size_t ns = 0;
     for (int ti = 0; ti < o->nthreads; ti++, nt++) {
         const unsigned T = tl[ti];
         /* ---- isect build with T threads ---- */
         isect_scene_release(scene);
-        scene = NULL;
-        isect_build_options bo;
-        isect_build_options_init(&bo);
-        bo.threads = T;
-        bo.quality = o->quality;
-        isect_status st = isect_scene_create(&scene);
-        if (st == ISECT_OK)
-            st = isect_scene_add_triangles(scene, mesh.vertices, mesh.vertex_count, 0, mesh.indices,
-                                           mesh.triangle_count, ISECT_BUFFER_SHARED, NULL);
-        const double b0 = tool_now();
-        if (st == ISECT_OK)
-            st = isect_scene_commit(scene, &bo);
-        const double build_ms = (tool_now() - b0) * 1e3;
-        if (st != ISECT_OK) {
+        isect_scene_release(scene_b);
+        scene = scene_b = NULL;
+        double build_ms = 0, b_build_ms = 0, b_bpt = 0;
+        if (!(scene = build_scene(&mesh, T, o->quality, NULL, &build_ms))) {
             tool_error(cmd, "%s", isect_last_error());
             goto done;
+        }
+        if (o->with_b) {
+            if (!(scene_b = build_scene(&mesh, T, o->b_quality, o->b_env, &b_build_ms))) {
+                tool_error(cmd, "scene B: %s", isect_last_error());
+                goto done;
+            }
+            isect_scene_stats bs;
+            isect_scene_get_stats(scene_b, &bs);
+            b_bpt = (double)bs.accel_bytes / (double)mesh.triangle_count;
         }
         isect_scene_stats stats;
         isect_scene_get_stats(scene, &stats);
@@ -312,8 +392,16 @@ static int bench_scene(const char *path, const bench_opts *o)
             const ray_set *s = &sets[k];
             if (s->n == 0)
                 continue;
-            const double ti_s = median_pass(false, scene, s, hits, T, o->repeat, tt);
-            const double mi = s->n / ti_s * 1e-6;
+            double ti_s, tb_s = 0;
+            if (scene_b)
+                median_pair(scene, scene_b, s, hits, bhits, T, o->repeat, tt, tt + o->repeat, &ti_s, &tb_s);
+            else
+                ti_s = median_pass(false, scene, s, hits, T, o->repeat, tt);
+            const double mi = s->n / ti_s * 1e-6, mb = scene_b ? s->n / tb_s * 1e-6 : 0;
+            size_t b_differ = 0;
+            if (scene_b)
+                for (size_t i = 0; i < s->n; i++)
+                    b_differ += memcmp(&hits[i], &bhits[i], sizeof hits[i]) != 0;
             printf("%-8u %-7s %9zu %10.2f %7.1f %12.3f", T, s->name, s->n, build_ms, bpt, mi);
             double me = 0, ratio = 0;
             cmp_stats cs = {0};
@@ -325,6 +413,8 @@ static int bench_scene(const char *path, const bench_opts *o)
                 printf(" %10.2f %12.3f %7.3f %10.2e", emb_build_ms, me, ratio,
                        (double)cs.disagree / (double)s->n);
             }
+            if (scene_b)
+                printf(" %10.2f %7.1f %12.3f %7.3f %8zu", b_build_ms, b_bpt, mb, mb / mi, b_differ);
             printf("\n");
             cmp_stats rs = {0};
             if (s->ref) {
@@ -343,15 +433,21 @@ static int bench_scene(const char *path, const bench_opts *o)
                        emb_build_ms, (double)tool_embree_bvh_bytes(emb) / (double)mesh.triangle_count, me,
                        ratio, cs.disagree, (double)cs.disagree / (double)s->n, cs.hitmiss, cs.prim_far,
                        cs.t_out);
+            if (scene_b)
+                printf(" b_build_ms=%.3f b_bytes_per_tri=%.2f b_mrays_per_s=%.4f b_over_a=%.4f b_differ=%zu",
+                       b_build_ms, b_bpt, mb, mb / mi, b_differ);
             printf("\n");
             if (o->csv) {
                 fprintf(o->csv, "%s,%zu,%s,%u,%zu,%.3f,%.2f,%.4f,", name, mesh.triangle_count,
                         s->name, T, s->n, build_ms, bpt, mi);
                 if (emb)
-                    fprintf(o->csv, "%.3f,%.4f,%.4f,%.6g\n", emb_build_ms, me, ratio,
+                    fprintf(o->csv, "%.3f,%.4f,%.4f,%.6g", emb_build_ms, me, ratio,
                             (double)cs.disagree / (double)s->n);
                 else
-                    fprintf(o->csv, ",,,\n");
+                    fprintf(o->csv, ",,,");
+                if (o->with_b)
+                    fprintf(o->csv, ",%.3f,%.2f,%.4f,%.4f,%zu", b_build_ms, b_bpt, mb, mb / mi, b_differ);
+                fprintf(o->csv, "\n");
             }
         }
         tool_embree_release(emb);
@@ -359,6 +455,7 @@ static int bench_scene(const char *path, const bench_opts *o)
     rc = TOOL_EXIT_OK;
 done:
     isect_scene_release(scene);
+    isect_scene_release(scene_b);
     mesh_free(&mesh);
     free(tt);
     free(primary);
@@ -367,6 +464,7 @@ done:
     free(phits);
     free(hits);
     free(ehits);
+    free(bhits);
     for (int k = 0; k < 3; k++)
         free(ref[k]);
     return rc;
@@ -381,6 +479,7 @@ int cmd_bench(int argc, char **argv)
     o.repeat = 5;
     o.seed = 1;
     o.quality = ISECT_BUILD_DEFAULT;
+    bool b_quality_set = false;
     const char **scenes = calloc((size_t)argc + 1, sizeof *scenes);
     int nscenes = 0;
     if (!scenes)
@@ -453,6 +552,20 @@ int cmd_bench(int argc, char **argv)
             }
         } else if (!strcmp(a, "--vs-embree")) {
             o.vs_embree = true;
+        } else if (!strcmp(a, "--b-quality")) {
+            NEED_VALUE();
+            if (!tool_parse_quality(cmd, v, &o.b_quality)) {
+                free(scenes);
+                return TOOL_EXIT_USAGE;
+            }
+            o.with_b = b_quality_set = true;
+        } else if (!strcmp(a, "--b-env")) {
+            NEED_VALUE();
+            const char *eq = strchr(v, '=');
+            if (!eq || eq == v || (size_t)(eq - v) >= 255)
+                BAD("--b-env: expected VAR=VALUE, got '%s'", v);
+            o.b_env = v;
+            o.with_b = true;
         } else if (!strcmp(a, "--csv")) {
             NEED_VALUE();
             csv_path = v;
@@ -462,6 +575,8 @@ int cmd_bench(int argc, char **argv)
             scenes[nscenes++] = a;
         }
     }
+    if (o.with_b && !b_quality_set)
+        o.b_quality = o.quality;
     if (o.vs_embree && !tool_embree_available())
         BAD("--vs-embree: this isect was built without Embree 3 (install libembree-dev, "
             "reconfigure and rebuild)");
@@ -480,7 +595,8 @@ int cmd_bench(int argc, char **argv)
         }
         fprintf(o.csv, "scene,triangles,set,threads,rays,isect_build_ms,isect_bytes_per_tri,"
                        "isect_mrays_per_s,embree_build_ms,embree_mrays_per_s,ratio,"
-                       "disagree_frac\n");
+                       "disagree_frac%s\n",
+                o.with_b ? ",b_build_ms,b_bytes_per_tri,b_mrays_per_s,b_over_a,b_differ" : "");
     }
     int rc = TOOL_EXIT_OK;
     if (nscenes == 0)
