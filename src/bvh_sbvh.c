@@ -35,12 +35,13 @@
  * none.
  * Spatial splits pay off near the top, where big triangles cross many
  * nodes; measured in one process against spatial splits at every node
- * (2026-12-13, two runs, BENCHMARKS.md "Spatial splits"), the handoff at
- * 1024 made the one-thread build 2.0-4.5x faster (Crytek Sponza 822-865 ->
- * 294-325 ms, dragon 3.0-3.2 -> 1.2-1.6 s, bunny 365 -> 80-85 ms), with
+ * (2026-12-13, `isect bench --quality high --b-env
+ * ISECT_SBVH_BINNED_BELOW=0`, BENCHMARKS.md "Spatial splits"), the
+ * handoff at 1024 made the build 2.0-3.9x faster (Crytek Sponza 847 ->
+ * 344 ms, dragon 3.4 -> 1.6 s, bunny 363 -> 93 ms, one thread), with
  * fewer references (Sponza 64.9 -> 59.5 bytes per triangle), and traced
- * -3..+7% against it (Sponza shadow +6-7%, primary -2..-3%, diffuse
- * -2..+4%; bunny and dragon -1..+7%).
+ * -4..+7% against it (Sponza shadow +6-7%, primary -4%, diffuse -1..-4%;
+ * bunny and dragon -3..+4%).
  *
  * Threads: the top (subtrees of more than task_max references) is built on
  * the calling thread, the subtrees below it as tasks on the build threads;
@@ -727,7 +728,9 @@ static void build_binned(sbvh_ctx *c, uint32_t slot, isect_prim_ref *refs, size_
 
 static void build(sbvh_ctx *c, uint32_t slot, size_t base, size_t n, size_t cap, unsigned level)
 {
-    if (c->tasks && n <= c->task_max) {
+    /* (a subtree the binned builder is to build becomes a task too: the
+     * calling thread's context keeps no leaves) */
+    if (c->tasks && (n <= c->task_max || n < c->binned_below)) {
         /* the calling thread: allocating is fine */
         if (!isect__grow_array(c->alloc, (void **)&c->tasks, &c->task_cap, c->task_count, c->task_count + 1,
                                sizeof *c->tasks)) {

@@ -211,6 +211,46 @@ static void test_scenes(tu_rng *rng, bool every_node)
     free(rays);
 }
 
+/* Handoff sizes above the task size (4096 references): subtrees the
+ * calling thread hands to the binned builder must become tasks, with their
+ * leaves kept; a 12 000-triangle scene, 2 threads, validated and against
+ * the scan at each size. */
+static void test_large_handoff(tu_rng *rng)
+{
+    tscene t = {0};
+    ts_diagonal(&t, rng, 6000, 1.5f);
+    ts_soup(&t, rng, 6000, 0, 1.0f);
+    const size_t nrays = tu_scaled(3000);
+    isect_ray *rays = malloc(nrays * sizeof *rays);
+    isect_build_options so = scan_opts();
+    isect_scene *scan = ts_build(&t, &so);
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(scan, &st));
+    gen_random_rays(rng, &st, rays, nrays / 2);
+    gen_camera_rays(rng, &st, rays + nrays / 2, nrays - nrays / 2);
+    answers ref = answers_of(scan, rays, nrays);
+    isect_scene_release(scan);
+    static const char *sizes[] = {"5000", "8000", "100000"};
+    for (int i = 0; i < 3; i++) {
+        setenv("ISECT_SBVH_BINNED_BELOW", sizes[i], 1);
+        for (int binary = 0; binary < 2; binary++) {
+            use_binary_traversal(binary);
+            isect_build_options o = high_opts(0.0f, 0, 2);
+            isect_scene *s = ts_build(&t, &o);
+            use_binary_traversal(false);
+            char what[96];
+            snprintf(what, sizeof what, "handoff below %s (%s)", sizes[i], binary ? "binary" : "wide");
+            check_valid(s, what);
+            diff_answers(&ref, s, rays, what);
+            isect_scene_release(s);
+        }
+    }
+    unsetenv("ISECT_SBVH_BINNED_BELOW");
+    answers_free(&ref);
+    free(rays);
+    ts_free(&t);
+}
+
 /* budget: small vs large vs none; the tree the same for any thread count */
 static void test_budget(tu_rng *rng)
 {
@@ -510,6 +550,7 @@ int main(void)
     /* the default: small subtrees handed to the binned builder */
     unsetenv("ISECT_SBVH_BINNED_BELOW");
     test_scenes(&rng, false);
+    test_large_handoff(&rng);
     test_sponza(&rng);
     return tu_finish("test_sbvh");
 }
