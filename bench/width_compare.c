@@ -257,75 +257,51 @@ static inline void push_sorted(const uint32_t *child, unsigned mask, const float
         stack[(*sp)++] = e[i];
 }
 
-static float trace4(const wide_tree *w, const isect_ray *r, counters *cn)
-{
-    ray_consts q;
-    ray_setup(r, &q);
-    const __m128 o[3] = {_mm_set1_ps(q.org[0]), _mm_set1_ps(q.org[1]), _mm_set1_ps(q.org[2])};
-    const __m128 iv[3] = {_mm_set1_ps(q.inv[0]), _mm_set1_ps(q.inv[1]), _mm_set1_ps(q.inv[2])};
-    const node4 *nodes = w->nodes;
-    entry stack[256];
-    int sp = 0;
-    float best = r->tmax;
-    stack[sp++] = (entry){0, r->tmin};
-    while (sp) {
-        const entry e = stack[--sp];
-        if (e.t > best)
-            continue;
-        if (e.ref & LEAF_BIT) {
-            cn->leaves++;
-            leaf_test(&w->leaves[e.ref & ~LEAF_BIT], r, r->tmin, &best);
-            continue;
-        }
-        cn->nodes++;
-        const node4 *n = &nodes[e.ref];
-        __m128 tn = _mm_set1_ps(r->tmin), tf = _mm_set1_ps(best);
-        for (int a = 0; a < 3; a++) {
-            tn = _mm_max_ps(_mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[q.near_row[a]]), o[a]), iv[a]), tn);
-            tf = _mm_min_ps(_mm_mul_ps(_mm_sub_ps(_mm_load_ps(n->b[q.far_row[a]]), o[a]), iv[a]), tf);
-        }
-        const unsigned mask = (unsigned)_mm_movemask_ps(_mm_cmple_ps(tn, tf));
-        float t[4];
-        _mm_storeu_ps(t, tn);
-        push_sorted(n->child, mask, t, stack, &sp);
+/* The traversal, one definition for both widths (the fairness of the
+ * comparison): NAME traverses NODE_T nodes of W children with vector type
+ * VEC and the given intrinsics. */
+#define DEFINE_TRACE(NAME, NODE_T, W, VEC, SET1, LOAD, SUB, MUL, MAX, MIN, LE_MASK, STORE)                    \
+    static float NAME(const wide_tree *w, const isect_ray *r, counters *cn)                                 \
+    {                                                                                                        \
+        ray_consts q;                                                                                        \
+        ray_setup(r, &q);                                                                                    \
+        const VEC o[3] = {SET1(q.org[0]), SET1(q.org[1]), SET1(q.org[2])};                                   \
+        const VEC iv[3] = {SET1(q.inv[0]), SET1(q.inv[1]), SET1(q.inv[2])};                                  \
+        const NODE_T *nodes = w->nodes;                                                                      \
+        entry stack[64 * W];                                                                                 \
+        int sp = 0;                                                                                          \
+        float best = r->tmax;                                                                                \
+        stack[sp++] = (entry){0, r->tmin};                                                                   \
+        while (sp) {                                                                                         \
+            const entry e = stack[--sp];                                                                     \
+            if (e.t > best)                                                                                  \
+                continue;                                                                                    \
+            if (e.ref & LEAF_BIT) {                                                                          \
+                cn->leaves++;                                                                                \
+                leaf_test(&w->leaves[e.ref & ~LEAF_BIT], r, r->tmin, &best);                                 \
+                continue;                                                                                    \
+            }                                                                                                \
+            cn->nodes++;                                                                                     \
+            const NODE_T *n = &nodes[e.ref];                                                                 \
+            VEC tn = SET1(r->tmin), tf = SET1(best);                                                         \
+            for (int a = 0; a < 3; a++) {                                                                    \
+                tn = MAX(MUL(SUB(LOAD(n->b[q.near_row[a]]), o[a]), iv[a]), tn);                              \
+                tf = MIN(MUL(SUB(LOAD(n->b[q.far_row[a]]), o[a]), iv[a]), tf);                               \
+            }                                                                                                \
+            const unsigned mask = LE_MASK(tn, tf);                                                           \
+            float t[W];                                                                                      \
+            STORE(t, tn);                                                                                    \
+            push_sorted(n->child, mask, t, stack, &sp);                                                      \
+        }                                                                                                    \
+        return best;                                                                                         \
     }
-    return best;
-}
 
-static float trace8(const wide_tree *w, const isect_ray *r, counters *cn)
-{
-    ray_consts q;
-    ray_setup(r, &q);
-    const __m256 o[3] = {_mm256_set1_ps(q.org[0]), _mm256_set1_ps(q.org[1]), _mm256_set1_ps(q.org[2])};
-    const __m256 iv[3] = {_mm256_set1_ps(q.inv[0]), _mm256_set1_ps(q.inv[1]), _mm256_set1_ps(q.inv[2])};
-    const node8 *nodes = w->nodes;
-    entry stack[512];
-    int sp = 0;
-    float best = r->tmax;
-    stack[sp++] = (entry){0, r->tmin};
-    while (sp) {
-        const entry e = stack[--sp];
-        if (e.t > best)
-            continue;
-        if (e.ref & LEAF_BIT) {
-            cn->leaves++;
-            leaf_test(&w->leaves[e.ref & ~LEAF_BIT], r, r->tmin, &best);
-            continue;
-        }
-        cn->nodes++;
-        const node8 *n = &nodes[e.ref];
-        __m256 tn = _mm256_set1_ps(r->tmin), tf = _mm256_set1_ps(best);
-        for (int a = 0; a < 3; a++) {
-            tn = _mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(_mm256_load_ps(n->b[q.near_row[a]]), o[a]), iv[a]), tn);
-            tf = _mm256_min_ps(_mm256_mul_ps(_mm256_sub_ps(_mm256_load_ps(n->b[q.far_row[a]]), o[a]), iv[a]), tf);
-        }
-        const unsigned mask = (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(tn, tf, _CMP_LE_OQ));
-        float t[8];
-        _mm256_storeu_ps(t, tn);
-        push_sorted(n->child, mask, t, stack, &sp);
-    }
-    return best;
-}
+#define LE_MASK4(a, b) ((unsigned)_mm_movemask_ps(_mm_cmple_ps(a, b)))
+#define LE_MASK8(a, b) ((unsigned)_mm256_movemask_ps(_mm256_cmp_ps(a, b, _CMP_LE_OQ)))
+DEFINE_TRACE(trace4, node4, 4, __m128, _mm_set1_ps, _mm_load_ps, _mm_sub_ps, _mm_mul_ps, _mm_max_ps, _mm_min_ps,
+             LE_MASK4, _mm_storeu_ps)
+DEFINE_TRACE(trace8, node8, 8, __m256, _mm256_set1_ps, _mm256_load_ps, _mm256_sub_ps, _mm256_mul_ps, _mm256_max_ps,
+             _mm256_min_ps, LE_MASK8, _mm256_storeu_ps)
 
 /* ---------------------------------------------------------- driver */
 
