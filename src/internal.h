@@ -233,7 +233,7 @@ struct isect_scene {
     isect_allocator alloc;
     isect_geometry *geoms;
     uint32_t geom_count;
-    uint32_t geom_capacity;
+    size_t geom_capacity;
     size_t prim_count; /* sum over geometries */
     bool committed;
     isect_build_options options;

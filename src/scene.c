@@ -104,17 +104,9 @@ isect_status isect__scene_append(isect_scene *s, isect_geom_kind kind, size_t pr
         return isect__fail(ISECT_ERROR_OVERFLOW,
                            "%s: %zu more primitives would exceed the limit of %u per scene", caller,
                            prim_count, ISECT_MAX_PRIMITIVES);
-    if (s->geom_count == s->geom_capacity) {
-        uint32_t cap = s->geom_capacity ? s->geom_capacity * 2 : 8;
-        isect_geometry *g = isect__alloc_array(&s->alloc, cap, sizeof *g);
-        if (!g)
-            return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory", caller);
-        if (s->geom_count)
-            memcpy(g, s->geoms, s->geom_count * sizeof *g);
-        isect__free(&s->alloc, s->geoms);
-        s->geoms = g;
-        s->geom_capacity = cap;
-    }
+    if (!isect__grow_array(&s->alloc, (void **)&s->geoms, &s->geom_capacity, s->geom_count, s->geom_count + 1,
+                           sizeof *s->geoms))
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory", caller);
     isect_geometry *g = &s->geoms[s->geom_count];
     memset(g, 0, sizeof *g);
     g->kind = kind;
