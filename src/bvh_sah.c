@@ -173,6 +173,22 @@ static inline v4 bin_coord(v4 c, v4 origin, v4 scale, v4 top)
     return v4_min(v4_max(v4_mul(v4_sub(c, origin), scale), v4_set1(0.0f)), top);
 }
 
+/* the bins of one reference's centroid on each axis */
+static ALWAYS_INLINE void bin_index(v4 lo, v4 hi, bool clamp, v4 origin, v4 scale, v4 top, int32_t k[4])
+{
+    v4_trunc(bin_coord(centroid_of(lo, hi, clamp), origin, scale, top), k);
+}
+
+/* grow bin k[a] of each axis a of b by the box (lo, hi) */
+static ALWAYS_INLINE void bin_add(binset *b, v4 lo, v4 hi, const int32_t k[4])
+{
+    for (int a = 0; a < 3; a++) {
+        b->lo[a][k[a]] = v4_min(b->lo[a][k[a]], lo);
+        b->hi[a][k[a]] = v4_max(b->hi[a][k[a]], hi);
+        b->n[a][k[a]]++;
+    }
+}
+
 /* grow b by refs[begin, end) (an inactive axis collects everything in bin 0) */
 static ALWAYS_INLINE void bin_refs_impl(const isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs,
                                         binset *b, bool clamp)
@@ -186,26 +202,16 @@ static ALWAYS_INLINE void bin_refs_impl(const isect_prim_ref *refs, size_t begin
         const v4 lo0 = v4_load3(refs[i].lo), hi0 = v4_load3(refs[i].hi);
         const v4 lo1 = v4_load3(refs[i + 1].lo), hi1 = v4_load3(refs[i + 1].hi);
         int32_t k0[4], k1[4];
-        v4_trunc(bin_coord(centroid_of(lo0, hi0, clamp), origin, scale, top), k0);
-        v4_trunc(bin_coord(centroid_of(lo1, hi1, clamp), origin, scale, top), k1);
-        for (int a = 0; a < 3; a++) {
-            b->lo[a][k0[a]] = v4_min(b->lo[a][k0[a]], lo0);
-            b->hi[a][k0[a]] = v4_max(b->hi[a][k0[a]], hi0);
-            b->n[a][k0[a]]++;
-            b->lo[a][k1[a]] = v4_min(b->lo[a][k1[a]], lo1);
-            b->hi[a][k1[a]] = v4_max(b->hi[a][k1[a]], hi1);
-            b->n[a][k1[a]]++;
-        }
+        bin_index(lo0, hi0, clamp, origin, scale, top, k0);
+        bin_index(lo1, hi1, clamp, origin, scale, top, k1);
+        bin_add(b, lo0, hi0, k0);
+        bin_add(b, lo1, hi1, k1);
     }
     for (; i < end; i++) {
         const v4 lo = v4_load3(refs[i].lo), hi = v4_load3(refs[i].hi);
         int32_t k[4];
-        v4_trunc(bin_coord(centroid_of(lo, hi, clamp), origin, scale, top), k);
-        for (int a = 0; a < 3; a++) {
-            b->lo[a][k[a]] = v4_min(b->lo[a][k[a]], lo);
-            b->hi[a][k[a]] = v4_max(b->hi[a][k[a]], hi);
-            b->n[a][k[a]]++;
-        }
+        bin_index(lo, hi, clamp, origin, scale, top, k);
+        bin_add(b, lo, hi, k);
     }
 }
 
@@ -228,16 +234,10 @@ static ALWAYS_INLINE void bin_refs2_impl(const isect_prim_ref *refs, size_t begi
         const v4 lo0 = v4_load3(r0->lo), hi0 = v4_load3(r0->hi);
         const v4 lo1 = v4_load3(r1->lo), hi1 = v4_load3(r1->hi);
         int32_t k0[4], k1[4];
-        v4_trunc(bin_coord(centroid_of(lo0, hi0, clamp), origin, scale, top), k0);
-        v4_trunc(bin_coord(centroid_of(lo1, hi1, clamp), origin, scale, top), k1);
-        for (int a = 0; a < 3; a++) {
-            b->lo[a][k0[a]] = v4_min(b->lo[a][k0[a]], lo0);
-            b->hi[a][k0[a]] = v4_max(b->hi[a][k0[a]], hi0);
-            b->n[a][k0[a]]++;
-            b2->lo[a][k1[a]] = v4_min(b2->lo[a][k1[a]], lo1);
-            b2->hi[a][k1[a]] = v4_max(b2->hi[a][k1[a]], hi1);
-            b2->n[a][k1[a]]++;
-        }
+        bin_index(lo0, hi0, clamp, origin, scale, top, k0);
+        bin_index(lo1, hi1, clamp, origin, scale, top, k1);
+        bin_add(b, lo0, hi0, k0);
+        bin_add(b2, lo1, hi1, k1);
     }
     if (begin + 2 * h < end) /* the last reference of an odd count, in the second half */
         bin_refs_impl(refs, end - 1, end, bs, b2, clamp);
