@@ -523,9 +523,10 @@ int cmd_bench(int argc, char **argv)
             if (o.nthreads == 0)
                 BAD("--threads: empty list");
         } else if (!strcmp(a, "--repeat")) {
-            NEED_VALUE();
-            if (!tool_parse_long(v, 1, 1000, &o.repeat))
-                BAD("--repeat: expected an integer in [1, 1000], got '%s'", v);
+            if (!tool_opt_long(cmd, argc, argv, &i, 1, 1000, &o.repeat)) {
+                free(scenes);
+                return TOOL_EXIT_USAGE;
+            }
         } else if (!strcmp(a, "--seed")) {
             NEED_VALUE();
             long s;

@@ -106,14 +106,9 @@ int cmd_info(int argc, char **argv)
             if (!v || !tool_parse_quality(cmd, v, &opt.quality))
                 return TOOL_EXIT_USAGE;
         } else if (strcmp(a, "--leaf") == 0 || strcmp(a, "--threads") == 0) {
-            const char *v = tool_opt_value(cmd, argc, argv, &i);
             long n;
-            if (!v)
+            if (!tool_opt_long(cmd, argc, argv, &i, 0, 1 << 20, &n))
                 return TOOL_EXIT_USAGE;
-            if (!tool_parse_long(v, 0, 1 << 20, &n)) {
-                tool_error(cmd, "%s needs an integer in [0, 1048576], not '%s'", a, v);
-                return TOOL_EXIT_USAGE;
-            }
             if (a[2] == 'l')
                 opt.max_leaf_size = (unsigned)n;
             else

@@ -91,19 +91,11 @@ int cmd_render(int argc, char **argv)
                 return TOOL_EXIT_USAGE;
             }
         } else if (!strcmp(a, "--spp")) {
-            if (!(v = tool_opt_value(cmd, argc, argv, &i)))
+            if (!tool_opt_long(cmd, argc, argv, &i, 1, 1 << 16, &spp))
                 return TOOL_EXIT_USAGE;
-            if (!tool_parse_long(v, 1, 1 << 16, &spp)) {
-                tool_error(cmd, "--spp: expected an integer in [1, 65536], got '%s'", v);
-                return TOOL_EXIT_USAGE;
-            }
         } else if (!strcmp(a, "--threads")) {
-            if (!(v = tool_opt_value(cmd, argc, argv, &i)))
+            if (!tool_opt_long(cmd, argc, argv, &i, 1, 1024, &threads))
                 return TOOL_EXIT_USAGE;
-            if (!tool_parse_long(v, 1, 1024, &threads)) {
-                tool_error(cmd, "--threads: expected an integer in [1, 1024], got '%s'", v);
-                return TOOL_EXIT_USAGE;
-            }
         } else if (!strcmp(a, "--sun")) {
             if (!(v = tool_opt_value(cmd, argc, argv, &i)))
                 return TOOL_EXIT_USAGE;

@@ -102,13 +102,8 @@ int cmd_trace(int argc, char **argv)
         } else if (!strcmp(a, "--occluded")) {
             occluded = true;
         } else if (!strcmp(a, "--threads") || !strcmp(a, "--repeat")) {
-            if (!(v = tool_opt_value(cmd, argc, argv, &i)))
+            if (!tool_opt_long(cmd, argc, argv, &i, 1, 1000, a[2] == 't' ? &threads : &repeat))
                 return TOOL_EXIT_USAGE;
-            long *dst = a[2] == 't' ? &threads : &repeat;
-            if (!tool_parse_long(v, 1, 1000, dst)) {
-                tool_error(cmd, "%s: expected an integer in [1, 1000], got '%s'", a, v);
-                return TOOL_EXIT_USAGE;
-            }
         } else if (!strcmp(a, "--accel")) {
             if (!(v = tool_opt_value(cmd, argc, argv, &i)))
                 return TOOL_EXIT_USAGE;

@@ -47,6 +47,11 @@ bool tool_parse_floats(const char *s, int n, double *out);      /* "a,b,c" */
  * an error message when it is missing. */
 const char *tool_opt_value(const char *cmd, int argc, char **argv, int *i);
 
+/* For option argv[*i]: its value (advancing *i) parsed as an integer in
+ * [lo, hi] into *out; false with an error message naming the option when
+ * the value is missing or not such an integer. */
+bool tool_opt_long(const char *cmd, int argc, char **argv, int *i, long lo, long hi, long *out);
+
 /* Is s "-h" or "--help"? */
 bool tool_is_help(const char *s);
 

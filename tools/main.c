@@ -134,6 +134,18 @@ const char *tool_opt_value(const char *cmd, int argc, char **argv, int *i)
     return argv[++*i];
 }
 
+bool tool_opt_long(const char *cmd, int argc, char **argv, int *i, long lo, long hi, long *out)
+{
+    const char *opt = argv[*i], *v = tool_opt_value(cmd, argc, argv, i);
+    if (!v)
+        return false;
+    if (!tool_parse_long(v, lo, hi, out)) {
+        tool_error(cmd, "%s: expected an integer in [%ld, %ld], got '%s'", opt, lo, hi, v);
+        return false;
+    }
+    return true;
+}
+
 bool tool_is_help(const char *s) { return !strcmp(s, "-h") || !strcmp(s, "--help"); }
 
 typedef struct par_job {
