@@ -20,7 +20,7 @@ cat "$T/log"
 head -n 1 "$T/b.csv" | grep -q '^scene,triangles,set,threads,rays,' || { echo "FAIL: CSV header"; fail=1; }
 grep -q '^builtin,[0-9]*,primary,1,1920,' "$T/b.csv" || { echo "FAIL: primary row (48x40 = 1920 rays)"; fail=1; }
 
-if ! "$ISECT" bench --size 48x40 --repeat 1 --threads 1,2 --b-quality high --b-env ISECT_KERNEL=scalar \
+if ! "$ISECT" bench --size 48x40 --repeat 1 --threads 1,2 --build-repeat 2 --b-quality high --b-env ISECT_KERNEL=scalar \
         --csv "$T/ab.csv" >"$T/log" 2>&1; then
     echo "FAIL: bench --b-quality --b-env"; cat "$T/log"; exit 1
 fi

@@ -32,6 +32,8 @@ static const char *bench_usage =
     "  --size WxH            primary rays per image (default 1024x1024)\n"
     "  --threads LIST        comma-separated thread counts (default 1,<cores>)\n"
     "  --repeat K            timed passes per set, after one warm-up (default 5)\n"
+    "  --build-repeat K      commit each scene K times (A and B alternated), report the\n"
+    "                        median build time, trace the last (default 1)\n"
     "  --camera ex,ey,ez,tx,ty,tz,ux,uy,uz,fovy   one camera for every scene\n"
     "  --camera-file FILE    cameras.txt-style file (line naming each scene's file);\n"
     "                        default: PROTOCOL.md §4's rule\n"
@@ -129,7 +131,7 @@ typedef struct bench_opts {
     int width, height;
     unsigned threads[MAX_THREAD_COUNTS];
     int nthreads;
-    long repeat;
+    long repeat, build_repeat;
     const char *camera_arg, *camera_file, *ref_dir;
     uint64_t seed;
     isect_build_quality quality;
@@ -234,6 +236,7 @@ static int bench_scene(const char *path, const bench_opts *o)
     isect_ray *primary = NULL, *shadow = NULL, *diffuse = NULL;
     tool_hit16 *phits = NULL, *hits = NULL, *ehits = NULL, *bhits = NULL, *ref[3] = {NULL, NULL, NULL};
     double *tt = malloc(2 * (size_t)o->repeat * sizeof *tt);
+    double *bt = malloc(2 * (size_t)o->build_repeat * sizeof *bt);
     isect_scene *scene = NULL, *scene_b = NULL;
 
     if (path ? !mesh_load(path, &mesh, err, sizeof err) : !default_scene_mesh(&mesh)) {
@@ -273,7 +276,7 @@ static int bench_scene(const char *path, const bench_opts *o)
     hits = alloc64(np * sizeof *hits);
     ehits = o->vs_embree ? alloc64(np * sizeof *ehits) : NULL;
     bhits = o->with_b ? alloc64(np * sizeof *bhits) : NULL;
-    if (!tt || !primary || !phits || !hits || (o->vs_embree && !ehits) || (o->with_b && !bhits)) {
+    if (!tt || !bt || !primary || !phits || !hits || (o->vs_embree && !ehits) || (o->with_b && !bhits)) {
         tool_error(cmd, "out of memory");
         goto done;
     }
@@ -313,15 +316,24 @@ static int bench_scene(const char *path, const bench_opts *o)
         isect_scene_release(scene_b);
         scene = scene_b = NULL;
         double build_ms = 0, b_build_ms = 0, b_bpt = 0;
-        if (!(scene = build_scene(&mesh, T, o->quality, NULL, &build_ms))) {
-            tool_error(cmd, "%s", isect_last_error());
-            goto done;
-        }
-        if (o->with_b) {
-            if (!(scene_b = build_scene(&mesh, T, o->b_quality, o->b_env, &b_build_ms))) {
+        /* --build-repeat K: K commits of each (A and B alternated), the
+         * median time counts, the last scenes are traced */
+        for (long k = 0; k < o->build_repeat; k++) {
+            isect_scene_release(scene);
+            isect_scene_release(scene_b);
+            scene = scene_b = NULL;
+            if (!(scene = build_scene(&mesh, T, o->quality, NULL, &bt[k]))) {
+                tool_error(cmd, "%s", isect_last_error());
+                goto done;
+            }
+            if (o->with_b && !(scene_b = build_scene(&mesh, T, o->b_quality, o->b_env, &bt[o->build_repeat + k]))) {
                 tool_error(cmd, "scene B: %s", isect_last_error());
                 goto done;
             }
+        }
+        build_ms = tool_median(bt, (size_t)o->build_repeat);
+        if (o->with_b) {
+            b_build_ms = tool_median(bt + o->build_repeat, (size_t)o->build_repeat);
             isect_scene_stats bs;
             isect_scene_get_stats(scene_b, &bs);
             b_bpt = (double)bs.accel_bytes / (double)mesh.triangle_count;
@@ -458,6 +470,7 @@ done:
     isect_scene_release(scene_b);
     mesh_free(&mesh);
     free(tt);
+    free(bt);
     free(primary);
     free(shadow);
     free(diffuse);
@@ -477,6 +490,7 @@ int cmd_bench(int argc, char **argv)
     memset(&o, 0, sizeof o);
     o.width = o.height = 1024;
     o.repeat = 5;
+    o.build_repeat = 1;
     o.seed = 1;
     o.quality = ISECT_BUILD_DEFAULT;
     bool b_quality_set = false;
@@ -524,6 +538,11 @@ int cmd_bench(int argc, char **argv)
                 BAD("--threads: empty list");
         } else if (!strcmp(a, "--repeat")) {
             if (!tool_opt_long(cmd, argc, argv, &i, 1, 1000, &o.repeat)) {
+                free(scenes);
+                return TOOL_EXIT_USAGE;
+            }
+        } else if (!strcmp(a, "--build-repeat")) {
+            if (!tool_opt_long(cmd, argc, argv, &i, 1, 100, &o.build_repeat)) {
                 free(scenes);
                 return TOOL_EXIT_USAGE;
             }
