@@ -74,6 +74,14 @@ static inline v4 v4_mul(v4 a, v4 b) { return _mm_mul_ps(a, b); }
 static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
 /* truncation of lanes already clamped to [0, nb - 1] */
 static inline void v4_trunc(v4 a, int32_t out[4]) { _mm_storeu_si128((__m128i *)out, _mm_cvttps_epi32(a)); }
+/* the half areas (e0 e1 + e2 e0) + e1 e2 of the four boxes of extents
+ * e[0..3], one per lane (the SSE2 sweeps' four planes at a time) */
+static inline __m128 v4_half_areas4(const v4 e[4])
+{
+    __m128 x0 = e[0], x1 = e[1], x2 = e[2], x3 = e[3];
+    _MM_TRANSPOSE4_PS(x0, x1, x2, x3);
+    return _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, x1), _mm_mul_ps(x2, x0)), _mm_mul_ps(x1, x2));
+}
 #else
 typedef struct v4 {
     float f[4];
@@ -493,12 +501,7 @@ static best_split sweep_float(const binset *b, const bin_setup *bs, size_t n)
             cl[i] = cr[i] = 0;
         }
         for (unsigned i = 0; i < m4; i += 4) {
-            __m128 x0 = el[i], x1 = el[i + 1], x2 = el[i + 2], x3 = el[i + 3];
-            _MM_TRANSPOSE4_PS(x0, x1, x2, x3);
-            const __m128 hl = _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, x1), _mm_mul_ps(x2, x0)), _mm_mul_ps(x1, x2));
-            __m128 y0 = er[i], y1 = er[i + 1], y2 = er[i + 2], y3 = er[i + 3];
-            _MM_TRANSPOSE4_PS(y0, y1, y2, y3);
-            const __m128 hr = _mm_add_ps(_mm_add_ps(_mm_mul_ps(y0, y1), _mm_mul_ps(y2, y0)), _mm_mul_ps(y1, y2));
+            const __m128 hl = v4_half_areas4(el + i), hr = v4_half_areas4(er + i);
             /* counts < 2^31: the signed conversion is (float)cnt */
             const __m128 fl = _mm_cvtepi32_ps(_mm_loadu_si128((const __m128i *)(cl + i)));
             const __m128 fr = _mm_cvtepi32_ps(_mm_loadu_si128((const __m128i *)(cr + i)));
@@ -850,12 +853,7 @@ static void small_costs(const small_tree *st, const uint8_t *o, size_t n, float 
     __m128 kf = _mm_setr_ps(1.0f, 2.0f, 3.0f, 4.0f), rf = _mm_sub_ps(_mm_set1_ps((float)n), kf);
     const __m128 four = _mm_set1_ps(4.0f);
     for (size_t i = 0; i < m4; i += 4) {
-        __m128 x0 = el[i], x1 = el[i + 1], x2 = el[i + 2], x3 = el[i + 3];
-        _MM_TRANSPOSE4_PS(x0, x1, x2, x3);
-        const __m128 hl = _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, x1), _mm_mul_ps(x2, x0)), _mm_mul_ps(x1, x2));
-        __m128 y0 = er[i], y1 = er[i + 1], y2 = er[i + 2], y3 = er[i + 3];
-        _MM_TRANSPOSE4_PS(y0, y1, y2, y3);
-        const __m128 hr = _mm_add_ps(_mm_add_ps(_mm_mul_ps(y0, y1), _mm_mul_ps(y2, y0)), _mm_mul_ps(y1, y2));
+        const __m128 hl = v4_half_areas4(el + i), hr = v4_half_areas4(er + i);
         _mm_storeu_ps(cost + i, _mm_add_ps(_mm_mul_ps(hl, kf), _mm_mul_ps(hr, rf)));
         kf = _mm_add_ps(kf, four);
         rf = _mm_sub_ps(rf, four);
