@@ -704,8 +704,6 @@ static size_t do_object(isect_prim_ref *refs, size_t n, const bbox *cb, const ob
     return mid;
 }
 
-/* Build the subtree of the n references at c->pool[base] at node `slot`;
- * it may hold at most cap references, in c->pool[base, base + cap). */
 /* The subtree of refs[0, n) at node `slot` by bvh_sah.c's binned SAH. */
 static void build_binned(sbvh_ctx *c, uint32_t slot, isect_prim_ref *refs, size_t n, const bbox *nb,
                          const bbox *cb, unsigned level)
@@ -726,6 +724,8 @@ static void build_binned(sbvh_ctx *c, uint32_t slot, isect_prim_ref *refs, size_
     c->out_used += n;
 }
 
+/* Build the subtree of the n references at c->pool[base] at node `slot`;
+ * it may hold at most cap references, in c->pool[base, base + cap). */
 static void build(sbvh_ctx *c, uint32_t slot, size_t base, size_t n, size_t cap, unsigned level)
 {
     /* (a subtree the binned builder is to build becomes a task too: the
