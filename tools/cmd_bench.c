@@ -181,10 +181,10 @@ static void median_pair(const isect_scene *a, const isect_scene *b, const ray_se
 
 /* Commit a scene of the mesh's triangles with `threads` threads and
  * quality q, with env ("VAR=VALUE", or NULL) set in the environment during
- * the commit only; the build time in *ms.  NULL on failure (the library's
- * message in isect_last_error()). */
+ * the commit only; the build time in *ms.  NULL on failure, after an error
+ * message that starts with `what`. */
 static isect_scene *build_scene(const tool_mesh *mesh, unsigned threads, isect_build_quality q, const char *env,
-                                double *ms)
+                                const char *what, double *ms)
 {
     char var[256] = "", *old = NULL;
     bool had = false;
@@ -195,6 +195,7 @@ static isect_scene *build_scene(const tool_mesh *mesh, unsigned threads, isect_b
         had = cur != NULL;
         old = had ? strdup(cur) : NULL;
         if ((had && !old) || setenv(var, eq + 1, 1) != 0) {
+            tool_error("bench", "%scannot set %s in the environment", what, var);
             free(old);
             return NULL;
         }
@@ -220,6 +221,7 @@ static isect_scene *build_scene(const tool_mesh *mesh, unsigned threads, isect_b
         free(old);
     }
     if (st != ISECT_OK) {
+        tool_error("bench", "%s%s", what, isect_last_error());
         isect_scene_release(scene);
         return NULL;
     }
@@ -312,9 +314,6 @@ static int bench_scene(const char *path, const bench_opts *o)
     for (int ti = 0; ti < o->nthreads; ti++, nt++) {
         const unsigned T = tl[ti];
         /* ---- isect build with T threads ---- */
-        isect_scene_release(scene);
-        isect_scene_release(scene_b);
-        scene = scene_b = NULL;
         double build_ms = 0, b_build_ms = 0, b_bpt = 0;
         /* --build-repeat K: K commits of each (A and B alternated), the
          * median time counts, the last scenes are traced */
@@ -322,14 +321,10 @@ static int bench_scene(const char *path, const bench_opts *o)
             isect_scene_release(scene);
             isect_scene_release(scene_b);
             scene = scene_b = NULL;
-            if (!(scene = build_scene(&mesh, T, o->quality, NULL, &bt[k]))) {
-                tool_error(cmd, "%s", isect_last_error());
+            if (!(scene = build_scene(&mesh, T, o->quality, NULL, "", &bt[k])) ||
+                (o->with_b &&
+                 !(scene_b = build_scene(&mesh, T, o->b_quality, o->b_env, "scene B: ", &bt[o->build_repeat + k]))))
                 goto done;
-            }
-            if (o->with_b && !(scene_b = build_scene(&mesh, T, o->b_quality, o->b_env, &bt[o->build_repeat + k]))) {
-                tool_error(cmd, "scene B: %s", isect_last_error());
-                goto done;
-            }
         }
         build_ms = tool_median(bt, (size_t)o->build_repeat);
         if (o->with_b) {
@@ -405,15 +400,15 @@ static int bench_scene(const char *path, const bench_opts *o)
             if (s->n == 0)
                 continue;
             double ti_s, tb_s = 0;
-            if (scene_b)
-                median_pair(scene, scene_b, s, hits, bhits, T, o->repeat, tt, tt + o->repeat, &ti_s, &tb_s);
-            else
-                ti_s = median_pass(false, scene, s, hits, T, o->repeat, tt);
-            const double mi = s->n / ti_s * 1e-6, mb = scene_b ? s->n / tb_s * 1e-6 : 0;
             size_t b_differ = 0;
-            if (scene_b)
+            if (scene_b) {
+                median_pair(scene, scene_b, s, hits, bhits, T, o->repeat, tt, tt + o->repeat, &ti_s, &tb_s);
                 for (size_t i = 0; i < s->n; i++)
                     b_differ += memcmp(&hits[i], &bhits[i], sizeof hits[i]) != 0;
+            } else {
+                ti_s = median_pass(false, scene, s, hits, T, o->repeat, tt);
+            }
+            const double mi = s->n / ti_s * 1e-6, mb = scene_b ? s->n / tb_s * 1e-6 : 0;
             printf("%-8u %-7s %9zu %10.2f %7.1f %12.3f", T, s->name, s->n, build_ms, bpt, mi);
             double me = 0, ratio = 0;
             cmp_stats cs = {0};
