@@ -213,8 +213,9 @@ static void test_scenes(tu_rng *rng, bool every_node)
 
 /* Handoff sizes above the task size (4096 references): subtrees the
  * calling thread hands to the binned builder must become tasks, with their
- * leaves kept; a 12 000-triangle scene, 2 threads, validated and against
- * the scan at each size. */
+ * leaves kept; a 12 000-triangle scene (big enough for a top and several
+ * tasks), 2 threads, validated and against the scan at each size, and the
+ * same binary tree on 1 and 3 threads. */
 static void test_large_handoff(tu_rng *rng)
 {
     tscene t = {0};
@@ -242,6 +243,20 @@ static void test_large_handoff(tu_rng *rng)
             snprintf(what, sizeof what, "handoff below %s (%s)", sizes[i], binary ? "binary" : "wide");
             check_valid(s, what);
             diff_answers(&ref, s, rays, what);
+            if (binary) {
+                for (unsigned th = 1; th <= 3; th += 2) {
+                    use_binary_traversal(true);
+                    o.threads = th;
+                    isect_scene *u = ts_build(&t, &o);
+                    use_binary_traversal(false);
+                    const struct isect_bvh *x = s->bvh, *y = u->bvh;
+                    CHECK_MSG(x && y && x->node_count == y->node_count && x->prim_count == y->prim_count &&
+                                  memcmp(x->nodes, y->nodes, x->node_count * sizeof *x->nodes) == 0 &&
+                                  memcmp(x->prims, y->prims, x->prim_count * sizeof *x->prims) == 0,
+                              "%s: the tree on %u threads differs from the 2-thread one", what, th);
+                    isect_scene_release(u);
+                }
+            }
             isect_scene_release(s);
         }
     }
