@@ -173,7 +173,7 @@ static bool make_tree(wide_tree *w, const struct isect_bvh *b, int width)
 /* ---------------------------------------------------------- kernels */
 
 typedef struct ray_consts {
-    float org[3], inv[3], tmin;
+    float org[3], inv[3];
     int near_row[3], far_row[3];
 } ray_consts;
 
@@ -186,7 +186,6 @@ static void ray_setup(const isect_ray *r, ray_consts *q)
         q->near_row[a] = 2 * a + (neg ? 1 : 0);
         q->far_row[a] = 2 * a + (neg ? 0 : 1);
     }
-    q->tmin = r->tmin;
 }
 
 /* 4-lane Moller-Trumbore (the same for both widths); closest t in *t */

@@ -35,6 +35,10 @@
 #include <stdlib.h>
 
 #define MAX_BINS 128
+/* centroid bins per axis: DEFAULT (and any subtree built for another
+ * builder), HIGH */
+#define DEFAULT_BINS 32
+#define HIGH_BINS MAX_BINS
 /* nodes at least this big bin on several threads */
 #define PAR_BIN_MIN ((size_t)1 << 15)
 /* at most this many chunks of parallel binning */
@@ -1133,7 +1137,7 @@ size_t isect__bvh_sah_subtree(isect_prim_ref *refs, size_t n, const bbox *nb, co
     build_ctx ctx;
     memset(&ctx, 0, sizeof ctx);
     ctx.refs = refs;
-    ctx.bins = 32;
+    ctx.bins = DEFAULT_BINS;
     ctx.max_leaf = max_leaf;
     ctx.threads = 1;
     ctx.task_max = n;
@@ -1212,7 +1216,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     ctx.refs = refs;
     ctx.max_leaf = bvh->max_leaf;
     ctx.threads = isect__resolve_threads(options->threads);
-    ctx.bins = options->quality == ISECT_BUILD_HIGH ? 128 : 32;
+    ctx.bins = options->quality == ISECT_BUILD_HIGH ? HIGH_BINS : DEFAULT_BINS;
     if (ctx.threads > 1) {
         size_t per = count / (16 * (size_t)ctx.threads);
         ctx.task_max = per > TASK_MIN ? per : TASK_MIN;
