@@ -94,18 +94,22 @@ static inline float hi_of(float t, bool robust)
     return robust ? t + fabsf(t) * T_MARGIN : t * (1.0f + T_MARGIN);
 }
 
-/* Does the ray meet box n within [tlo, thi]?  *tn: the entry distance. */
+/* Does the ray meet box n within [tlo, thi]?  *tn: the entry distance.
+ * The slab distances are computed in double: a plane minus the origin may
+ * exceed FLT_MAX (a box reaching past FLT_MAX, an origin near -FLT_MAX),
+ * and in float that difference would overflow to inf, move the slab to
+ * infinity and cull a box a double-precision primitive test hits. */
 static inline __attribute__((always_inline)) bool box_test(const isect_bvh_node *n, const trav_ray *t,
                                                            float tlo, float thi, float *tn_out,
                                                            bool robust)
 {
-    const float nx = (plane(n, t->near_off[0]) - t->o[0]) * t->inv_n[0];
-    const float ny = (plane(n, t->near_off[1]) - t->o[1]) * t->inv_n[1];
-    const float nz = (plane(n, t->near_off[2]) - t->o[2]) * t->inv_n[2];
-    const float fx = (plane(n, t->far_off[0]) - t->o[0]) * t->inv_f[0];
-    const float fy = (plane(n, t->far_off[1]) - t->o[1]) * t->inv_f[1];
-    const float fz = (plane(n, t->far_off[2]) - t->o[2]) * t->inv_f[2];
-    float tn, tf;
+    const double nx = ((double)plane(n, t->near_off[0]) - t->o[0]) * t->inv_n[0];
+    const double ny = ((double)plane(n, t->near_off[1]) - t->o[1]) * t->inv_n[1];
+    const double nz = ((double)plane(n, t->near_off[2]) - t->o[2]) * t->inv_n[2];
+    const double fx = ((double)plane(n, t->far_off[0]) - t->o[0]) * t->inv_f[0];
+    const double fy = ((double)plane(n, t->far_off[1]) - t->o[1]) * t->inv_f[1];
+    const double fz = ((double)plane(n, t->far_off[2]) - t->o[2]) * t->inv_f[2];
+    double tn, tf;
     if (robust) {
         tn = -INFINITY;
         tn = nx > tn ? nx : tn;
@@ -115,8 +119,8 @@ static inline __attribute__((always_inline)) bool box_test(const isect_bvh_node 
         tf = fx < tf ? fx : tf;
         tf = fy < tf ? fy : tf;
         tf = fz < tf ? fz : tf;
-        tn = tn - fabsf(tn) * ROBUST_K;
-        tf = tf + fabsf(tf) * ROBUST_K;
+        tn = tn - fabs(tn) * ROBUST_K;
+        tf = tf + fabs(tf) * ROBUST_K;
         tn = tlo > tn ? tlo : tn;
         tf = thi < tf ? thi : tf;
     } else {
@@ -129,7 +133,7 @@ static inline __attribute__((always_inline)) bool box_test(const isect_bvh_node 
         tf = fy < tf ? fy : tf;
         tf = fz < tf ? fz : tf;
     }
-    *tn_out = tn;
+    *tn_out = (float)tn;
     return tn <= tf;
 }
 

@@ -14,24 +14,28 @@ typedef struct stack_entry {
 
 /* Slab test of lane i of node n against [tmin, tmax]; on a hit *tnear is
  * the conservative entry distance.  NaN slab distances (0 * inf, a ray in a
- * box face plane) are ignored, which keeps the test conservative. */
+ * box face plane) are ignored, which keeps the test conservative.  In
+ * double, like the SIMD kernels' exact test: a plane minus the origin may
+ * exceed FLT_MAX (a box reaching past FLT_MAX, an origin near -FLT_MAX),
+ * and that difference overflowing to inf in float would move the slab to
+ * infinity and cull a box a double-precision primitive test hits. */
 static bool box_lane(const isect_node8 *n, int i, const isect_box_prep *b, float tmin, float tmax,
                      float *tnear_out)
 {
     const float *lo[3] = {n->lo_x, n->lo_y, n->lo_z};
     const float *hi[3] = {n->hi_x, n->hi_y, n->hi_z};
-    float tnear = tmin, tfar = tmax;
+    double tnear = tmin, tfar = tmax;
     for (int a = 0; a < 3; a++) {
-        float nb = b->near_is_hi[a] ? hi[a][i] : lo[a][i];
-        float fb = b->near_is_hi[a] ? lo[a][i] : hi[a][i];
-        float tn = (nb - b->org[a]) * b->inv[a];
-        float tf = (fb - b->org[a]) * b->inv[a];
+        const double nb = b->near_is_hi[a] ? hi[a][i] : lo[a][i];
+        const double fb = b->near_is_hi[a] ? lo[a][i] : hi[a][i];
+        const double tn = (nb - b->org[a]) * b->inv[a];
+        const double tf = (fb - b->org[a]) * b->inv[a];
         tnear = tn > tnear ? tn : tnear; /* NaN tn keeps tnear */
         tfar = tf < tfar ? tf : tfar;
     }
-    tnear *= signbit(tnear) ? 1.0f + ISECT_SLAB_MARGIN : 1.0f - ISECT_SLAB_MARGIN;
-    tfar *= signbit(tfar) ? 1.0f - ISECT_SLAB_MARGIN : 1.0f + ISECT_SLAB_MARGIN;
-    *tnear_out = tnear;
+    tnear *= signbit(tnear) ? 1.0 + ISECT_SLAB_MARGIN : 1.0 - ISECT_SLAB_MARGIN;
+    tfar *= signbit(tfar) ? 1.0 - ISECT_SLAB_MARGIN : 1.0 + ISECT_SLAB_MARGIN;
+    *tnear_out = (float)tnear;
     return tnear <= tfar;
 }
 

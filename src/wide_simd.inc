@@ -99,25 +99,42 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
 }
 
 /* Bit i set when child box i meets [tmin, tmax]; tnear receives the
- * conservative entry distances. */
+ * conservative entry distances.  The rays that take this test (see
+ * simd_ray_init) may have huge origins or meet huge boxes, where a plane
+ * minus the origin can exceed FLT_MAX: in float it would overflow to inf,
+ * move the slab to infinity and cull a box a double-precision primitive
+ * test (spheres, user geometry) hits, so the slab distances are computed in
+ * double, four lanes at a time. */
+static inline __m256d lo4(__m256 v) { return _mm256_cvtps_pd(_mm256_castps256_ps128(v)); }
+static inline __m256d hi4(__m256 v) { return _mm256_cvtps_pd(_mm256_extractf128_ps(v, 1)); }
+
 static inline unsigned node_test(const isect_node8 *n, const simd_ray *q, __m256 tmin, __m256 tmax,
                                  __m256 *tnear_out)
 {
     const float *base = (const float *)n;
-    __m256 tnear = tmin, tfar = tmax;
+    __m256d tnear[2] = {lo4(tmin), hi4(tmin)}, tfar[2] = {lo4(tmax), hi4(tmax)};
     for (int a = 0; a < 3; a++) {
-        __m256 tn = _mm256_mul_ps(_mm256_sub_ps(_mm256_load_ps(base + q->near_off[a]), q->org[a]), q->inv[a]);
-        __m256 tf = _mm256_mul_ps(_mm256_sub_ps(_mm256_load_ps(base + q->far_off[a]), q->org[a]), q->inv[a]);
-        /* maxps/minps return the second operand when either is NaN */
-        tnear = _mm256_max_ps(tn, tnear);
-        tfar = _mm256_min_ps(tf, tfar);
+        const __m256d o = lo4(q->org[a]), inv = lo4(q->inv[a]); /* broadcasts */
+        const __m256 nb = _mm256_load_ps(base + q->near_off[a]), fb = _mm256_load_ps(base + q->far_off[a]);
+        const __m256d tn[2] = {_mm256_mul_pd(_mm256_sub_pd(lo4(nb), o), inv), _mm256_mul_pd(_mm256_sub_pd(hi4(nb), o), inv)};
+        const __m256d tf[2] = {_mm256_mul_pd(_mm256_sub_pd(lo4(fb), o), inv), _mm256_mul_pd(_mm256_sub_pd(hi4(fb), o), inv)};
+        for (int h = 0; h < 2; h++) {
+            /* maxpd/minpd return the second operand when either is NaN */
+            tnear[h] = _mm256_max_pd(tn[h], tnear[h]);
+            tfar[h] = _mm256_min_pd(tf[h], tfar[h]);
+        }
     }
-    const __m256 up = _mm256_set1_ps(1.0f + ISECT_SLAB_MARGIN);
-    const __m256 down = _mm256_set1_ps(1.0f - ISECT_SLAB_MARGIN);
-    tnear = _mm256_mul_ps(tnear, _mm256_blendv_ps(down, up, tnear));
-    tfar = _mm256_mul_ps(tfar, _mm256_blendv_ps(up, down, tfar));
-    *tnear_out = tnear;
-    return (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(tnear, tfar, _CMP_LE_OQ));
+    const __m256d up = _mm256_set1_pd(1.0 + ISECT_SLAB_MARGIN), down = _mm256_set1_pd(1.0 - ISECT_SLAB_MARGIN);
+    unsigned mask = 0;
+    __m128 tn_f[2];
+    for (int h = 0; h < 2; h++) {
+        tnear[h] = _mm256_mul_pd(tnear[h], _mm256_blendv_pd(down, up, tnear[h]));
+        tfar[h] = _mm256_mul_pd(tfar[h], _mm256_blendv_pd(up, down, tfar[h]));
+        tn_f[h] = _mm256_cvtpd_ps(tnear[h]);
+        mask |= (unsigned)_mm256_movemask_pd(_mm256_cmp_pd(tnear[h], tfar[h], _CMP_LE_OQ)) << (4 * h);
+    }
+    *tnear_out = _mm256_insertf128_ps(_mm256_castps128_ps256(tn_f[0]), tn_f[1], 1);
+    return mask;
 }
 
 /* The same with one FMA per slab (valid when q->fast; see simd_ray_init). */

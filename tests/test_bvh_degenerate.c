@@ -8,10 +8,12 @@
  * the hard rays for the slab test: zero direction components with origins
  * exactly on box planes (0 * inf = NaN), tmin = tmax at an exact hit, rays
  * in a triangle's plane, subnormal direction components, negative tmin;
- * spheres reaching past FLT_MAX.
+ * spheres reaching past FLT_MAX; user boxes reaching to infinity, where a
+ * plane minus the ray origin exceeds FLT_MAX.
  */
 #define _POSIX_C_SOURCE 200809L
 #include "test_bvh_common.h"
+#include "wide.h"
 
 #include <time.h>
 
@@ -484,6 +486,70 @@ static void test_spheres_at_float_limit(tu_rng *rng)
     ts_free(&t);
 }
 
+/* User boxes from +-FLT_MAX (or 1e38) to +-inf, and rays whose origin and
+ * direction components are about 1e37: a box plane minus the origin then
+ * exceeds FLT_MAX, which in a float slab test overflows to inf and culls
+ * boxes the user's double test hits (fuzz_scene found the first ray below
+ * and the box [FLT_MAX, inf]^3, hit at t = -32.4).  Binary traversal and
+ * every wide kernel this CPU runs, against the scan. */
+static void test_boxes_past_float_limit(tu_rng *rng)
+{
+    const float M = FLT_MAX, D = 0x1.f9f9f8p+122f;
+    const float lo_v[] = {M, -INFINITY, 1e38f, -M, -2.0f};
+    tscene t = {0};
+    enum { NB = 40 };
+    ts_boxes(&t, rng, NB, 1.0f); /* values replaced below */
+    float *b = t.ubox[0];
+    for (int k = 0; k < 3; k++)
+        b[k] = M, b[3 + k] = INFINITY;
+    for (size_t i = 1; i < NB; i++)
+        for (int k = 0; k < 3; k++) {
+            const float lo = lo_v[tu_next(rng) % 5];
+            b[6 * i + k] = lo;
+            b[6 * i + 3 + k] = lo == -INFINITY ? -M : (tu_next(rng) % 2 ? INFINITY : lo + 4.0f);
+        }
+    size_t nr = 2000;
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    rays[0] = (isect_ray){{6.0f, 1.75f, -D}, -D, {-D, -D, -D}, INFINITY};
+    for (size_t i = 1; i < nr; i++) {
+        isect_ray *r = &rays[i];
+        for (int k = 0; k < 3; k++) {
+            r->org[k] = (tu_next(rng) % 2) ? tu_range(rng, -8.0f, 8.0f) : (tu_next(rng) % 2 ? D : -D);
+            r->dir[k] = (tu_next(rng) % 2 ? D : -D) * tu_range(rng, 0.5f, 1.0f);
+        }
+        r->tmin = (tu_next(rng) % 2) ? -D : 0.0f;
+        r->tmax = INFINITY;
+    }
+    compare_all(&t, rays, nr, "boxes past the float limit"); /* binary traversal, default kernel */
+    isect_build_options so = scan_opts();
+    isect_scene *ref = ts_build(&t, &so);
+    answers a = answers_of(ref, rays, nr);
+    CHECK(a.hits[0].prim_id == 0); /* the fuzzer's ray hits its box */
+    CHECK(answers_hits(&a) > nr / 20);
+    isect_scene_release(ref);
+    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
+    const char *saved = getenv("ISECT_KERNEL");
+    char keep[64] = "";
+    if (saved)
+        snprintf(keep, sizeof keep, "%s", saved);
+    for (int k = 0; kernels[k]; k++) {
+        setenv("ISECT_KERNEL", kernels[k]->name, 1); /* read at commit */
+        isect_build_options o = bvh_opts(ISECT_BUILD_DEFAULT, 0, 0);
+        isect_scene *s = ts_build(&t, &o);
+        char what[96];
+        snprintf(what, sizeof what, "boxes past the float limit, %s kernel", kernels[k]->name);
+        diff_answers(&a, s, rays, what);
+        isect_scene_release(s);
+    }
+    if (saved)
+        setenv("ISECT_KERNEL", keep, 1);
+    else
+        unsetenv("ISECT_KERNEL");
+    answers_free(&a);
+    free(rays);
+    ts_free(&t);
+}
+
 int main(void)
 {
     tu_rng rng;
@@ -500,5 +566,6 @@ int main(void)
     test_slab_edge_cases(&rng);
     test_huge_rays(&rng);
     test_spheres_at_float_limit(&rng);
+    test_boxes_past_float_limit(&rng);
     return tu_finish("test_bvh_degenerate");
 }
