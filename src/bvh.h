@@ -52,11 +52,18 @@ typedef struct isect_bvh_prim {
 _Static_assert(sizeof(isect_bvh_node) == 32, "BVH node must be 32 bytes");
 _Static_assert(sizeof(isect_bvh_prim) == 48, "BVH leaf primitive must be 48 bytes");
 
+/* Which primitive a leaf entry is, all the collapse into the wide tree
+ * needs of it (it copies the corners itself). */
+typedef struct isect_leaf_id {
+    uint32_t geom_id;
+    uint32_t prim_id;
+} isect_leaf_id;
+
 struct isect_bvh {
     isect_bvh_node *nodes; /* node_count entries (0 for an empty scene) */
     size_t node_count;
-    isect_bvh_prim *prims; /* prim_count entries, leaf order (NULL: see refs) */
-    isect_prim_ref *refs;  /* instead of prims when the tree is built only to be
+    isect_bvh_prim *prims; /* prim_count entries, leaf order (NULL: see ids) */
+    isect_leaf_id *ids;    /* instead of prims when the tree is built only to be
                             * collapsed into the wide one: the same order */
     size_t prim_count;
     unsigned max_leaf;     /* the leaf size bound the tree was built with */

@@ -43,6 +43,18 @@ static void prims_range(void *p, size_t begin, size_t end)
     }
 }
 
+typedef struct ids_job {
+    const isect_prim_ref *refs;
+    isect_leaf_id *ids;
+} ids_job;
+
+static void ids_range(void *p, size_t begin, size_t end)
+{
+    ids_job *job = p;
+    for (size_t i = begin; i < end; i++)
+        job->ids[i] = (isect_leaf_id){job->refs[i].geom_id, job->refs[i].prim_id};
+}
+
 /* --------------------------------------------------------------- stats */
 
 static double node_area(const isect_bvh_node *n)
@@ -114,7 +126,7 @@ void isect__bvh_release(isect_scene *s)
         return;
     isect__free(&s->alloc, bvh->nodes);
     isect__free(&s->alloc, bvh->prims);
-    isect__free(&s->alloc, bvh->refs);
+    isect__free(&s->alloc, bvh->ids);
     isect__free(&s->alloc, bvh);
     s->bvh = NULL;
 }
@@ -128,20 +140,33 @@ uint32_t isect__bvh_node_pair(const isect_allocator *alloc, isect_bvh_node **nod
     return i;
 }
 
-void isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
-                       isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
-                       unsigned threads)
+isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
+                               isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
+                               unsigned threads)
 {
+    isect_leaf_id *ids = NULL;
     if (prims) {
         prims_job pj = {s, refs, prims};
         isect__parallel_for(count, 16384, threads, prims_range, &pj);
-        isect__free(&s->alloc, refs);
-        refs = NULL;
+    } else {
+        /* the ids (8 bytes) instead of the references (32): the freed
+         * references' pages, already faulted in, then take the collapse's
+         * arrays, and the peak is 24 bytes a reference lower */
+        ids = isect__alloc_array(&s->alloc, count, sizeof *ids);
+        if (!ids) {
+            isect__free(&s->alloc, refs);
+            isect__free(&s->alloc, nodes);
+            isect__free(&s->alloc, bvh);
+            return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory for the BVH leaves");
+        }
+        ids_job ij = {refs, ids};
+        isect__parallel_for(count, 65536, threads, ids_range, &ij);
     }
+    isect__free(&s->alloc, refs);
     bvh->nodes = nodes;
     bvh->node_count = node_count;
     bvh->prims = prims;
-    bvh->refs = refs;
+    bvh->ids = ids;
     bvh->prim_count = count;
     if (prims) {
         compute_stats(bvh, &s->stats);
@@ -152,6 +177,7 @@ void isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *re
         size_stats(bvh, &s->stats);
     }
     s->bvh = bvh;
+    return ISECT_OK;
 }
 
 isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count,

@@ -107,13 +107,14 @@ static inline void set_box(isect_bvh_node *node, const bbox *b)
 
 /* Hand the finished node array to s->bvh with its leaf primitives: the
  * 48-byte copies the binary traversal reads (prims non-NULL, filled here
- * from refs, which are then freed), or else the references themselves, in
+ * from refs), or else only the references' (geometry, primitive) ids, in
  * leaf order, for the collapse into the wide tree (which copies the
- * corners itself; this saves 48 bytes a primitive).  Takes ownership of
- * refs, nodes and prims, and sets the scene's tree statistics. */
-void isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
-                       isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
-                       unsigned threads);
+ * corners itself; this saves 40 bytes a primitive).  Takes ownership of
+ * refs (freed), nodes, prims and bvh, and sets the scene's tree
+ * statistics; on failure (out of memory for the ids) frees them all. */
+isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
+                               isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
+                               unsigned threads);
 
 /* isect__wide_from_bvh (wide.h) for a tree that isect__bvh_finish handed
  * over without leaf copies, whose statistics it left incomplete: the

@@ -474,6 +474,5 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
     isect__free(alloc, c);
     isect__free(alloc, m.top);
     isect__free(alloc, m.tasks);
-    isect__bvh_finish(s, bvh, refs, count, nodes, pos, prims, threads);
-    return ISECT_OK;
+    return isect__bvh_finish(s, bvh, refs, count, nodes, pos, prims, threads);
 }

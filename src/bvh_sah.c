@@ -1374,6 +1374,5 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         pos += m;
     }
     isect__free(alloc, tasks.v);
-    isect__bvh_finish(s, bvh, refs, count, nodes, pos, prims, ctx.threads);
-    return ISECT_OK;
+    return isect__bvh_finish(s, bvh, refs, count, nodes, pos, prims, ctx.threads);
 }

@@ -112,9 +112,9 @@ typedef struct collapse {
     const isect_bvh2_view *v;
     /* bvh_build.c's tree, read directly instead of through v when the
      * collapse is given it (isect__wide_from_bvh): nodes, and the leaf
-     * primitives' ids in refs or prims */
+     * primitives' ids in ids or prims */
     const isect_bvh_node *bn;
-    const isect_prim_ref *brefs;
+    const isect_leaf_id *bids;
     const isect_bvh_prim *bprims;
     isect_wide_bvh *w;
     node_plan *plan;         /* the collapse plan and primitive count, per binary node */
@@ -207,9 +207,9 @@ static inline void bin_leaf_prims(const collapse *c, uint32_t node, uint32_t *fi
 
 static inline void bin_prim(const collapse *c, uint32_t index, uint32_t *geom, uint32_t *prim)
 {
-    if (c->brefs) {
-        *geom = c->brefs[index].geom_id;
-        *prim = c->brefs[index].prim_id;
+    if (c->bids) {
+        *geom = c->bids[index].geom_id;
+        *prim = c->bids[index].prim_id;
     } else if (c->bprims) {
         *geom = c->bprims[index].geom_id;
         *prim = c->bprims[index].prim_id;
@@ -317,18 +317,14 @@ static dp_cost plan_subtree(collapse *c, uint32_t node)
     return out;
 }
 
-typedef struct prim_id_pair {
-    uint32_t geom, prim;
-} prim_id_pair;
-
 /* Append the primitives of a subtree to out[*n]. */
-static void gather(collapse *c, uint32_t node, prim_id_pair *out, uint32_t *n)
+static void gather(collapse *c, uint32_t node, isect_leaf_id *out, uint32_t *n)
 {
     if (bin_is_leaf(c, node)) {
         uint32_t first, count;
         bin_leaf_prims(c, node, &first, &count);
         for (uint32_t i = 0; i < count; i++, (*n)++)
-            bin_prim(c, first + i, &out[*n].geom, &out[*n].prim);
+            bin_prim(c, first + i, &out[*n].geom_id, &out[*n].prim_id);
         return;
     }
     uint32_t l, r;
@@ -377,7 +373,7 @@ static bool becomes_leaf(collapse *c, uint32_t node)
  * size, or ISECT_WIDE for a merged subtree. */
 #define LEAF_PRIMS_MAX 256
 
-static uint32_t collect(collapse *c, uint32_t node, prim_id_pair out[LEAF_PRIMS_MAX])
+static uint32_t collect(collapse *c, uint32_t node, isect_leaf_id out[LEAF_PRIMS_MAX])
 {
     if (c->plan[node].count > LEAF_PRIMS_MAX) {
         c->too_big_leaf = true;
@@ -443,14 +439,14 @@ static void clear_block(isect_block8 *b)
 }
 
 /* Write primitive p into lane l of block b. */
-static void fill_lane(collapse *c, isect_block8 *b, int l, const prim_id_pair *p)
+static void fill_lane(collapse *c, isect_block8 *b, int l, const isect_leaf_id *p)
 {
-    const isect_geometry *g = &c->s->geoms[p->geom];
-    b->geom_id[l] = p->geom;
-    b->prim_id[l] = p->prim;
+    const isect_geometry *g = &c->s->geoms[p->geom_id];
+    b->geom_id[l] = p->geom_id;
+    b->prim_id[l] = p->prim_id;
     if (g->kind != ISECT_GEOM_TRIANGLES)
         return;
-    const uint32_t *ix = isect__triangle(g, p->prim);
+    const uint32_t *ix = isect__triangle(g, p->prim_id);
     for (int k = 0; k < 3; k++) {
         const float *v = isect__vertex(g, ix[k]);
         for (int a = 0; a < 3; a++)
@@ -463,10 +459,10 @@ static void fill_lane(collapse *c, isect_block8 *b, int l, const prim_id_pair *p
  * where the leaf's triangles start in its first block (ISECT_AUX_*). */
 static uint32_t emit_leaf(collapse *c, uint32_t node, uint32_t *aux)
 {
-    prim_id_pair p[LEAF_PRIMS_MAX], tri[LEAF_PRIMS_MAX], gen[LEAF_PRIMS_MAX];
+    isect_leaf_id p[LEAF_PRIMS_MAX], tri[LEAF_PRIMS_MAX], gen[LEAF_PRIMS_MAX];
     uint32_t n = collect(c, node, p), nt = 0, ng = 0;
     for (uint32_t i = 0; i < n; i++) {
-        if (is_triangle_geom(c, p[i].geom))
+        if (is_triangle_geom(c, p[i].geom_id))
             tri[nt++] = p[i];
         else
             gen[ng++] = p[i];
@@ -692,7 +688,7 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
     c.s = s, c.v = v, c.w = w;
     if (b) {
         c.bn = b->nodes;
-        c.brefs = b->prims ? NULL : b->refs;
+        c.bids = b->ids;
         c.bprims = b->prims;
     }
     {
@@ -875,8 +871,8 @@ static void bvh2_prim(const void *ctx, uint32_t index, uint32_t *geom_id, uint32
         *geom_id = b->prims[index].geom_id;
         *prim_id = b->prims[index].prim_id;
     } else {
-        *geom_id = b->refs[index].geom_id;
-        *prim_id = b->refs[index].prim_id;
+        *geom_id = b->ids[index].geom_id;
+        *prim_id = b->ids[index].prim_id;
     }
 }
 
