@@ -18,6 +18,9 @@
 
 #include <float.h>
 #include <stdio.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <stdlib.h>
 
 /* The SAH-optimal collapse plan of one binary node n (Ylitie, Karras,
@@ -239,6 +242,58 @@ static uint32_t blocks_for(uint32_t tris, uint32_t gens);
 /* subtrees of at most max(n / 32, this) primitives are collapsed as tasks */
 #define COLLAPSE_TASK_MIN 4096u
 
+/* The cheapest division of i slots between a node's children l and r, for
+ * every i at once: best[i - 1] = min over 1 <= k < i of el[k - 1] +
+ * er[i - k - 1], k[i - 1] the first k that attains it (+inf and 0 for
+ * i = 1).  The same sums and strict comparisons, in the same k order, as
+ * a loop over k for each i (so the same plan), written lane-parallel for
+ * SIMD: the copy of er behind ISECT_WIDE infinities makes each shifted
+ * row an unaligned load.  Was ~20 ms of a dragon's
+ * 1-thread commit as branchy scalar loops. */
+static void divide_slots(const dp_cost *el, const dp_cost *er, float best[ISECT_WIDE], uint32_t k_out[ISECT_WIDE])
+{
+    float pad[2 * ISECT_WIDE];
+    for (int j = 0; j < ISECT_WIDE; j++) {
+        pad[j] = INFINITY;
+        pad[ISECT_WIDE + j] = er->cost[j];
+    }
+#if defined(__SSE2__)
+    _Static_assert(ISECT_WIDE == 8, "two four-lane halves");
+    __m128 b0 = _mm_set1_ps(INFINITY), b1 = b0;
+    __m128i k0 = _mm_setzero_si128(), k1 = k0;
+    for (int k = 1; k < ISECT_WIDE; k++) {
+        const __m128 a = _mm_set1_ps(el->cost[k - 1]);
+        const __m128 x0 = _mm_add_ps(a, _mm_loadu_ps(pad + ISECT_WIDE - k));
+        const __m128 x1 = _mm_add_ps(a, _mm_loadu_ps(pad + ISECT_WIDE + 4 - k));
+        const __m128i m0 = _mm_castps_si128(_mm_cmplt_ps(x0, b0)), m1 = _mm_castps_si128(_mm_cmplt_ps(x1, b1));
+        b0 = _mm_min_ps(x0, b0); /* x0 < b0 ? x0 : b0 */
+        b1 = _mm_min_ps(x1, b1);
+        const __m128i kk = _mm_set1_epi32(k);
+        k0 = _mm_or_si128(_mm_and_si128(m0, kk), _mm_andnot_si128(m0, k0));
+        k1 = _mm_or_si128(_mm_and_si128(m1, kk), _mm_andnot_si128(m1, k1));
+    }
+    _mm_storeu_ps(best, b0);
+    _mm_storeu_ps(best + 4, b1);
+    _mm_storeu_si128((__m128i *)k_out, k0);
+    _mm_storeu_si128((__m128i *)(k_out + 4), k1);
+#else
+    for (int j = 0; j < ISECT_WIDE; j++) {
+        best[j] = INFINITY;
+        k_out[j] = 0;
+    }
+    for (uint32_t k = 1; k < ISECT_WIDE; k++) {
+        const float a = el->cost[k - 1];
+        const float *row = pad + ISECT_WIDE - k; /* row[j] = er[j - k]; +inf for j < k */
+        for (int j = 0; j < ISECT_WIDE; j++) {
+            const float x = a + row[j];
+            const bool lt = x < best[j];
+            best[j] = lt ? x : best[j];
+            k_out[j] = lt ? k : k_out[j];
+        }
+    }
+#endif
+}
+
 /* Fill the counts and the plan of node's subtree (postorder) and return
  * the node's costs. */
 static dp_cost plan_subtree(collapse *c, uint32_t node)
@@ -281,16 +336,11 @@ static dp_cost plan_subtree(collapse *c, uint32_t node)
     if (c->subtree_tris)
         c->subtree_tris[node] = t;
     /* as one wide node: the best division of its slots between l and r */
-    float inner = INFINITY;
-    int inner_k = 1;
-    for (int k = 1; k < ISECT_WIDE; k++) {
-        float x = el->cost[k - 1] + er->cost[ISECT_WIDE - k - 1];
-        if (x < inner) {
-            inner = x;
-            inner_k = k;
-        }
-    }
-    inner += area * C_NODE8;
+    float div[ISECT_WIDE];
+    uint32_t div_k[ISECT_WIDE];
+    divide_slots(el, er, div, div_k);
+    float inner = div[ISECT_WIDE - 1] + area * C_NODE8;
+    const uint32_t inner_k = div_k[ISECT_WIDE - 1] ? div_k[ISECT_WIDE - 1] : 1; /* 0: costs not finite */
     const bool may_merge = n <= LEAF_MERGE_MAX;
     const float leaf = may_merge ? area * C_BLOCK8 * (float)blocks_for(t, n - t) : 0.0f;
     uint32_t how;
@@ -301,17 +351,11 @@ static dp_cost plan_subtree(collapse *c, uint32_t node)
         out.cost[0] = inner;
         how = (uint32_t)inner_k;
     }
+    /* i slots: split between l and r when that is cheaper than one child */
     for (int i = 2; i <= ISECT_WIDE; i++) {
-        out.cost[i - 1] = out.cost[0];
-        uint32_t h = 0;
-        for (int k = 1; k < i; k++) {
-            float x = el->cost[k - 1] + er->cost[i - k - 1];
-            if (x < out.cost[i - 1]) {
-                out.cost[i - 1] = x;
-                h = (uint32_t)k;
-            }
-        }
-        how |= h << (HOW_BITS * (i - 1));
+        const bool split = div[i - 1] < out.cost[0];
+        out.cost[i - 1] = split ? div[i - 1] : out.cost[0];
+        how |= (split ? div_k[i - 1] : 0) << (HOW_BITS * (i - 1));
     }
     e->how = how;
     return out;
