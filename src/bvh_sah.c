@@ -326,6 +326,10 @@ typedef struct build_ctx {
     isect_prim_ref *refs;
     unsigned bins;
     unsigned max_leaf;
+    /* DEFAULT, built only to be collapsed into the wide tree: a node of
+     * at most max_leaf references is a leaf, no split evaluated (see
+     * build_rec) */
+    bool leaf_at_max;
     unsigned threads;
     size_t task_max; /* subtrees of at most this many prims become tasks */
     binset *par_bins; /* PAR_BIN_CHUNKS binsets, or NULL */
@@ -894,6 +898,12 @@ static void small_rec(const build_ctx *ctx, job *t, binset *bins, const small_tr
     bbox nb;
     v4_to_box(blo, bhi, &nb);
     set_box(node, &nb);
+    if (ctx->leaf_at_max && n <= ctx->max_leaf) { /* as in build_rec */
+        small_write(ctx, st, mem, n, pos);
+        node->index = (uint32_t)pos;
+        node->count = (uint32_t)n;
+        return;
+    }
     bool active[3], any = false;
     for (int a = 0; a < 3; a++) {
         active[a] = st->cen[a][ord[a][0]] < st->cen[a][ord[a][n - 1]];
@@ -1058,6 +1068,18 @@ static void build_rec(const build_ctx *ctx, job *t, binset *bins, isect_bvh_node
                       size_t end, const bbox *nb, const bbox *cb, unsigned level)
 {
     const size_t n = end - begin;
+    if (ctx->leaf_at_max && n <= ctx->max_leaf) {
+        /* The collapse merges subtrees of up to 16 primitives into the
+         * 8-lane blocks of one wide leaf; opening a node this small into
+         * separate wide children seldom pays.  Leaves here: 40% fewer
+         * binary nodes on a dragon and a 6-22% faster build, for trace
+         * speed within about 1% (BENCHMARKS.md, "Build time").  Not for
+         * HIGH, whose point is trace speed (Sponza primary rays -5%). */
+        set_box(node, nb);
+        node->index = (uint32_t)begin;
+        node->count = (uint32_t)n;
+        return;
+    }
     if (n >= 2 && n <= SMALL_EXACT && level < ISECT_BVH_SAH_LEVELS) {
         /* the exact small path: moderate extents (areas in float) and some centroid extent */
         bool in_float = true, clamp = false, any = false;
@@ -1215,6 +1237,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     ctx.alloc = alloc;
     ctx.refs = refs;
     ctx.max_leaf = bvh->max_leaf;
+    ctx.leaf_at_max = !leaf_copies && options->quality != ISECT_BUILD_HIGH;
     ctx.threads = isect__resolve_threads(options->threads);
     ctx.bins = options->quality == ISECT_BUILD_HIGH ? HIGH_BINS : DEFAULT_BINS;
     if (ctx.threads > 1) {
