@@ -225,6 +225,15 @@ typedef struct isect_prim_ref {
     uint32_t prim_id;
 } isect_prim_ref;
 
+/* The references of triangles [begin, end) of g, at refs[g->prim_offset + i]
+ * (geom_id ISECT_INVALID_ID for one that can never be hit), and g->valid;
+ * the exact bounds of the valid ones are merged into lo, hi; pad: the BVH's
+ * padded boxes; check: the indices are checked first (*bad: the position of
+ * the first out-of-range one, if SIZE_MAX before).  Returns the number of
+ * invalid triangles (those with bad indices not counted). */
+size_t isect__triangle_refs(const isect_geometry *g, size_t begin, size_t end, bool check, bool pad,
+                            isect_prim_ref *refs, float lo[3], float hi[3], size_t *bad);
+
 struct isect_bvh;        /* binary BVH, owned by bvh*.c */
 struct isect_wide_bvh;   /* 8-wide BVH collapsed from it, owned by wide*.c */
 struct isect_wide_kernel;

@@ -154,33 +154,10 @@ static void free_valid(isect_scene *s)
     }
 }
 
-/*
- * The watertight test works on the corners relative to the ray origin, in
- * float, so the point it hits may lie a few ulps of the largest coordinate
- * off the exact plane: a hit it reports can sit just outside the triangle's
- * exact box (t = 0 on the plane y = 0 for an origin at y = 2^-24 beside
- * corners at 8), and a box test that is exact there (a box flat in y) culls
- * it — the BVH would miss what the scan hits (found by tests/fuzz).  The
- * boxes the BVH is built on are padded by 8 ulps of each triangle's largest
- * coordinate; the BVH's relative slab margin covers the ray origin's share
- * of the error.  The scene's reported bounds stay exact.
- */
-static inline void pad_triangle_ref(isect_prim_ref *r)
-{
-    float m = 0.0f;
-    for (int k = 0; k < 3; k++)
-        m = isect__maxf(m, isect__maxf(fabsf(r->lo[k]), fabsf(r->hi[k])));
-    const float pad = m * 0x1p-21f;
-    for (int k = 0; k < 3; k++) {
-        r->lo[k] = isect__maxf(r->lo[k] - pad, -FLT_MAX);
-        r->hi[k] = isect__minf(r->hi[k] + pad, FLT_MAX);
-    }
-}
-
 /* The references of one geometry, in chunks on the threads: each
  * primitive's bounds and validity, the exact bounds and the invalid count
  * of each chunk (for the scene statistics), and the BVH padding of the
- * triangles' boxes (pad: building a BVH). */
+ * triangles' boxes (pad: building a BVH; isect__triangle_refs). */
 #define BOUNDS_CHUNKS 64
 
 typedef struct bounds_job {
@@ -194,28 +171,30 @@ typedef struct bounds_job {
     size_t bad[BOUNDS_CHUNKS]; /* check: the chunk's first index >= vertex_count (its position), or SIZE_MAX */
 } bounds_job;
 
+static void end_chunk(bounds_job *job, size_t c, const float lo[3], const float hi[3], size_t invalid, size_t bad)
+{
+    memcpy(job->lo[c], lo, 3 * sizeof *lo);
+    memcpy(job->hi[c], hi, 3 * sizeof *hi);
+    job->invalid[c] = invalid;
+    job->bad[c] = bad;
+}
+
 static void bounds_range(void *ctx, size_t first, size_t last)
 {
     bounds_job *job = ctx;
     const isect_geometry *g = job->g;
-    const bool pad = job->pad && g->kind == ISECT_GEOM_TRIANGLES;
     for (size_t c = first; c < last; c++) {
         const size_t begin = c * job->chunk;
         const size_t end = g->prim_count - begin < job->chunk ? g->prim_count : begin + job->chunk;
         float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
         size_t invalid = 0, bad = SIZE_MAX;
+        if (g->kind == ISECT_GEOM_TRIANGLES) {
+            invalid = isect__triangle_refs(g, begin, end, job->check, job->pad, job->refs, lo, hi, &bad);
+            end_chunk(job, c, lo, hi, invalid, bad);
+            continue;
+        }
         for (size_t i = begin; i < end; i++) {
             isect_prim_ref *r = &job->refs[g->prim_offset + i];
-            if (job->check) {
-                const uint32_t *ix = isect__triangle(g, (uint32_t)i);
-                if (ix[0] >= g->vertex_count || ix[1] >= g->vertex_count || ix[2] >= g->vertex_count) {
-                    if (bad == SIZE_MAX)
-                        bad = 3 * i + (ix[0] >= g->vertex_count ? 0 : ix[1] >= g->vertex_count ? 1 : 2);
-                    g->valid[i] = 0;
-                    r->geom_id = ISECT_INVALID_ID;
-                    continue; /* the commit fails: nothing else is read */
-                }
-            }
             bool ok = isect__prim_bounds(g, (uint32_t)i, r->lo, r->hi);
             g->valid[i] = ok;
             r->geom_id = ok ? g->id : ISECT_INVALID_ID;
@@ -228,13 +207,8 @@ static void bounds_range(void *ctx, size_t first, size_t last)
                 lo[k] = isect__minf(lo[k], r->lo[k]);
                 hi[k] = isect__maxf(hi[k], r->hi[k]);
             }
-            if (pad)
-                pad_triangle_ref(r);
         }
-        memcpy(job->lo[c], lo, sizeof lo);
-        memcpy(job->hi[c], hi, sizeof hi);
-        job->invalid[c] = invalid;
-        job->bad[c] = bad;
+        end_chunk(job, c, lo, hi, invalid, bad);
     }
 }
 

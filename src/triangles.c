@@ -1,10 +1,14 @@
 /*
  * triangles.c — indexed triangle meshes: adding one to a scene (shared or
- * copied buffers), per-triangle bounds and validity, and the hit's normal.
+ * copied buffers), per-triangle bounds and validity (and the BVH's
+ * references), and the hit's normal.
  */
 #include "internal.h"
 
 #include <float.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 isect_status isect_scene_add_triangles(isect_scene *s, const float *vertices, size_t vertex_count,
                                        size_t vertex_stride, const uint32_t *indices,
@@ -154,6 +158,141 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
         hi[i] = isect__maxf(p[0][i], isect__maxf(p[1][i], p[2][i]));
     }
     return true;
+}
+
+/*
+ * The watertight test works on the corners relative to the ray origin, in
+ * float, so the point it hits may lie a few ulps of the largest coordinate
+ * off the exact plane: a hit it reports can sit just outside the triangle's
+ * exact box (t = 0 on the plane y = 0 for an origin at y = 2^-24 beside
+ * corners at 8), and a box test that is exact there (a box flat in y) culls
+ * it — the BVH would miss what the scan hits (found by tests/fuzz).  The
+ * boxes the BVH is built on are padded by 8 ulps of each triangle's largest
+ * coordinate; the BVH's relative slab margin covers the ray origin's share
+ * of the error.  The scene's reported bounds stay exact.
+ */
+static inline void pad_triangle_ref(isect_prim_ref *r)
+{
+    float m = 0.0f;
+    for (int k = 0; k < 3; k++)
+        m = isect__maxf(m, isect__maxf(fabsf(r->lo[k]), fabsf(r->hi[k])));
+    const float pad = m * 0x1p-21f;
+    for (int k = 0; k < 3; k++) {
+        r->lo[k] = isect__maxf(r->lo[k] - pad, -FLT_MAX);
+        r->hi[k] = isect__minf(r->hi[k] + pad, FLT_MAX);
+    }
+}
+
+
+/* Checks triangle i's indices (check: a shared index buffer, read for the
+ * first time); false, with *bad set to the first bad index position if it
+ * is the chunk's first, when one is out of range. */
+static inline bool indices_ok(const isect_geometry *g, size_t i, size_t *bad)
+{
+    const uint32_t *ix = isect__triangle(g, (uint32_t)i);
+    if (ix[0] < g->vertex_count && ix[1] < g->vertex_count && ix[2] < g->vertex_count)
+        return true;
+    if (*bad == SIZE_MAX)
+        *bad = 3 * i + (ix[0] >= g->vertex_count ? 0 : ix[1] >= g->vertex_count ? 1 : 2);
+    return false;
+}
+
+#if defined(__SSE2__)
+/* p[0..2] in lanes 0..2, lane 3 zero, without reading past p[2] */
+static inline __m128 load_corner(const float *p)
+{
+    return _mm_movelh_ps(_mm_loadl_pi(_mm_setzero_ps(), (const __m64 *)p), _mm_load_ss(p + 2));
+}
+
+static inline bool same_corner(__m128 x, __m128 y)
+{
+    return _mm_movemask_ps(_mm_cmpeq_ps(x, y)) == 0xF;
+}
+#endif
+
+size_t isect__triangle_refs(const isect_geometry *g, size_t begin, size_t end, bool check, bool pad,
+                            isect_prim_ref *refs, float lo[3], float hi[3], size_t *bad)
+{
+    size_t invalid = 0;
+#if defined(__SSE2__)
+    /* Per triangle, the same float operations as isect__triangle_bounds and
+     * pad_triangle_ref, three axes at once (min and max pick the same
+     * operand on ties, so the boxes are the same bits): the bounds pass was
+     * ~7% of a dragon's commit one scalar coordinate at a time. */
+    __m128 clo = _mm_set1_ps(INFINITY), chi = _mm_set1_ps(-INFINITY);
+    const __m128 sign = _mm_set1_ps(-0.0f), zero = _mm_setzero_ps();
+    const __m128 fmax = _mm_set1_ps(FLT_MAX), fmin = _mm_set1_ps(-FLT_MAX);
+    for (size_t i = begin; i < end; i++) {
+        isect_prim_ref *r = &refs[g->prim_offset + i];
+        if (check && !indices_ok(g, i, bad)) {
+            g->valid[i] = 0;
+            r->geom_id = ISECT_INVALID_ID;
+            continue; /* the commit fails: nothing else is read */
+        }
+        const uint32_t *ix = isect__triangle(g, (uint32_t)i);
+        const float *p0 = isect__vertex(g, ix[0]), *p1 = isect__vertex(g, ix[1]), *p2 = isect__vertex(g, ix[2]);
+        const __m128 a = load_corner(p0), b = load_corner(p1), c = load_corner(p2);
+        /* finite: x - x is +0 for every finite x, NaN for inf and NaN */
+        const __m128 d = _mm_add_ps(_mm_add_ps(_mm_sub_ps(a, a), _mm_sub_ps(b, b)), _mm_sub_ps(c, c));
+        bool ok = _mm_movemask_ps(_mm_cmpeq_ps(d, zero)) == 0xF;
+        ok = ok && !same_corner(a, b) && !same_corner(b, c) && !same_corner(c, a) && !zero_area(p0, p1, p2);
+        g->valid[i] = ok;
+        r->prim_id = (uint32_t)i;
+        if (!ok) {
+            r->geom_id = ISECT_INVALID_ID;
+            invalid++;
+            continue;
+        }
+        __m128 l = _mm_min_ps(a, _mm_min_ps(b, c)), h = _mm_max_ps(a, _mm_max_ps(b, c));
+        clo = _mm_min_ps(clo, l);
+        chi = _mm_max_ps(chi, h);
+        if (pad) {
+            __m128 m = _mm_max_ps(_mm_andnot_ps(sign, l), _mm_andnot_ps(sign, h)); /* lane 3: 0 */
+            m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));
+            m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
+            const __m128 e = _mm_mul_ps(m, _mm_set1_ps(0x1p-21f));
+            l = _mm_max_ps(_mm_sub_ps(l, e), fmin);
+            h = _mm_min_ps(_mm_add_ps(h, e), fmax);
+        }
+        /* lo then geom_id, hi then prim_id: each 16-byte store's lane 3 is
+         * overwritten by the id */
+        _mm_storeu_ps(r->lo, l);
+        r->geom_id = g->id;
+        _mm_storeu_ps(r->hi, h);
+        r->prim_id = (uint32_t)i;
+    }
+    float t[4];
+    _mm_storeu_ps(t, clo);
+    for (int k = 0; k < 3; k++)
+        lo[k] = isect__minf(lo[k], t[k]);
+    _mm_storeu_ps(t, chi);
+    for (int k = 0; k < 3; k++)
+        hi[k] = isect__maxf(hi[k], t[k]);
+#else
+    for (size_t i = begin; i < end; i++) {
+        isect_prim_ref *r = &refs[g->prim_offset + i];
+        if (check && !indices_ok(g, i, bad)) {
+            g->valid[i] = 0;
+            r->geom_id = ISECT_INVALID_ID;
+            continue; /* the commit fails: nothing else is read */
+        }
+        const bool ok = isect__triangle_bounds(g, (uint32_t)i, r->lo, r->hi);
+        g->valid[i] = ok;
+        r->geom_id = ok ? g->id : ISECT_INVALID_ID;
+        r->prim_id = (uint32_t)i;
+        if (!ok) {
+            invalid++;
+            continue;
+        }
+        for (int k = 0; k < 3; k++) {
+            lo[k] = isect__minf(lo[k], r->lo[k]);
+            hi[k] = isect__maxf(hi[k], r->hi[k]);
+        }
+        if (pad)
+            pad_triangle_ref(r);
+    }
+#endif
+    return invalid;
 }
 
 /*
