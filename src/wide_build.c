@@ -582,8 +582,8 @@ static uint32_t count_subtree(collapse *c, uint32_t node)
     return n;
 }
 
-/* The tree statistics of bvh_build.c's compute_stats, gathered by
- * count_stats: the same terms summed in the same (pre)order. */
+/* The tree statistics of bvh_build.c's compute_stats (the same terms),
+ * gathered by count_stats. */
 typedef struct tree_stats {
     isect_scene_stats *st;
     double root_area;
@@ -620,6 +620,97 @@ static uint32_t count_stats(collapse *c, tree_stats *ts, uint32_t node, unsigned
     }
     c->plan[node].count = n;
     return n;
+}
+
+/*
+ * count_stats on the threads: the subtrees below depth STATS_SPLIT_DEPTH
+ * (at most 64) each with its own sums, then the nodes above them and the
+ * subtrees' sums in preorder.  The split depends on the tree only, so the
+ * sums (and the SAH cost's last bits) are the same for every thread count.
+ * It was the collapse's longest serial step (7.5 ms of a dragon's 2-thread
+ * commit).
+ */
+#define STATS_SPLIT_DEPTH 7u
+#define STATS_SUBTREES_MAX (1u << (STATS_SPLIT_DEPTH - 1))
+
+typedef struct stats_job {
+    collapse *c;
+    double root_area;
+    uint32_t root[STATS_SUBTREES_MAX];
+    isect_scene_stats part[STATS_SUBTREES_MAX];
+    uint32_t count[STATS_SUBTREES_MAX];
+    size_t n;
+} stats_job;
+
+/* the roots of the subtrees at depth STATS_SPLIT_DEPTH, in preorder */
+static void stats_roots(stats_job *j, uint32_t node, unsigned depth)
+{
+    const isect_bvh_node *nd = &j->c->bn[node];
+    if (depth == STATS_SPLIT_DEPTH) {
+        j->root[j->n++] = node;
+        return;
+    }
+    if (!nd->count) {
+        stats_roots(j, nd->index, depth + 1);
+        stats_roots(j, nd->index + 1, depth + 1);
+    }
+}
+
+static void stats_range(void *p, size_t begin, size_t end)
+{
+    stats_job *j = p;
+    for (size_t i = begin; i < end; i++) {
+        memset(&j->part[i], 0, sizeof j->part[i]);
+        tree_stats ts = {&j->part[i], j->root_area};
+        j->count[i] = count_stats(j->c, &ts, j->root[i], STATS_SPLIT_DEPTH);
+    }
+}
+
+/* the nodes above the split depth, and the subtrees' sums merged in */
+static uint32_t stats_top(stats_job *j, tree_stats *ts, uint32_t node, unsigned depth, size_t *next)
+{
+    if (depth == STATS_SPLIT_DEPTH) {
+        const isect_scene_stats *q = &j->part[*next];
+        isect_scene_stats *st = ts->st;
+        st->sah_cost += q->sah_cost;
+        st->leaf_count += q->leaf_count;
+        st->max_depth = q->max_depth > st->max_depth ? q->max_depth : st->max_depth;
+        st->max_leaf_primitives =
+            q->max_leaf_primitives > st->max_leaf_primitives ? q->max_leaf_primitives : st->max_leaf_primitives;
+        return j->count[(*next)++];
+    }
+    const isect_bvh_node *nd = &j->c->bn[node];
+    isect_scene_stats *st = ts->st;
+    const double ratio = ts->root_area > 0.0 ? bvh_node_area(nd) / ts->root_area : 1.0;
+    if (depth > st->max_depth)
+        st->max_depth = depth;
+    uint32_t n;
+    if (nd->count) {
+        n = nd->count;
+        st->leaf_count++;
+        st->sah_cost += ratio * SAH_ISECT * n;
+        if (n > st->max_leaf_primitives)
+            st->max_leaf_primitives = n;
+    } else {
+        st->sah_cost += ratio * SAH_TRAV;
+        n = stats_top(j, ts, nd->index, depth + 1, next);
+        n += stats_top(j, ts, nd->index + 1, depth + 1, next);
+    }
+    j->c->plan[node].count = n;
+    return n;
+}
+
+/* count_stats of the whole tree (root at depth 1) on the threads */
+static uint32_t count_stats_parallel(collapse *c, tree_stats *ts, uint32_t root, unsigned threads)
+{
+    stats_job j;
+    j.c = c;
+    j.root_area = ts->root_area;
+    j.n = 0;
+    stats_roots(&j, root, 1);
+    isect__parallel_for(j.n, 1, threads, stats_range, &j);
+    size_t next = 0;
+    return stats_top(&j, ts, root, 1, &next);
 }
 
 /* The plan's tasks: maximal binary subtrees of at most task_max
@@ -760,15 +851,15 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
      * the tree only, never on the thread count, so the wide tree is the
      * same for any number of threads.
      */
+    const unsigned threads = isect__resolve_threads(s->options.threads);
     size_t total;
     if (stats && c.bn) {
         tree_stats ts = {stats, bvh_node_area(&c.bn[v->root])};
-        total = count_stats(&c, &ts, v->root, 1);
+        total = count_stats_parallel(&c, &ts, v->root, threads);
     } else {
         total = count_subtree(&c, v->root);
     }
     c.task_max = (uint32_t)(total / 32 > COLLAPSE_TASK_MIN ? total / 32 : COLLAPSE_TASK_MIN);
-    const unsigned threads = isect__resolve_threads(s->options.threads);
     size_t np = 0;
     find_plan_tasks(&c, v->root, NULL, &np);
     uint32_t *plan_roots = isect__alloc_array(al, np, sizeof(uint32_t));
