@@ -296,6 +296,16 @@ static void same_tree_any_threads(tu_rng *rng)
                         memcmp(a->blocks, b->blocks, a->block_count * sizeof *a->blocks) == 0;
             CHECK_MSG(same, "quality %d: the wide tree built on %u threads differs from 1 thread's",
                       (int)qs[qi], th);
+            /* the binary tree's statistics too (summed per subtree on the
+             * build threads, merged in a fixed order) */
+            isect_scene_stats sa, sb;
+            CHECK_OK(isect_scene_get_stats(ref, &sa));
+            CHECK_OK(isect_scene_get_stats(s, &sb));
+            CHECK_MSG(memcmp(&sa.sah_cost, &sb.sah_cost, sizeof sa.sah_cost) == 0 &&
+                          sa.leaf_count == sb.leaf_count && sa.node_count == sb.node_count &&
+                          sa.max_depth == sb.max_depth && sa.max_leaf_primitives == sb.max_leaf_primitives,
+                      "quality %d: the statistics on %u threads differ from 1 thread's (SAH %.17g, %.17g)",
+                      (int)qs[qi], th, sa.sah_cost, sb.sah_cost);
             isect_scene_release(s);
         }
         printf("quality %d: %zu wide nodes, %zu blocks, the same on 1-3 build threads\n", (int)qs[qi],
