@@ -133,6 +133,8 @@ static inline __attribute__((always_inline)) bool box_test(const isect_bvh_node 
         tf = fy < tf ? fy : tf;
         tf = fz < tf ? fz : tf;
     }
+    tn -= ISECT_SLAB_ABS; /* see internal.h */
+    tf += ISECT_SLAB_ABS;
     *tn_out = (float)tn;
     return tn <= tf;
 }

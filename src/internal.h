@@ -39,6 +39,17 @@ static inline bool isect__box_inside(const float ilo[3], const float ihi[3], con
 static inline float isect__minf(float a, float b) { return a < b ? a : b; }
 static inline float isect__maxf(float a, float b) { return a > b ? a : b; }
 
+/* Every box test (binary and wide traversals) also moves its near and far
+ * distances out by an absolute 2^-140: no relative margin moves a distance
+ * across 0, yet a primitive test that rounds a double t to float can
+ * report t = -0 (or a denormal) at or above tmin where the exact slab
+ * distance lies just below it: fuzz_scene found a user box whose t of
+ * -3e-60 rounds to -0 >= tmin = 0 while its BVH box's far distance is
+ * -6e-61, so the BVH culled a hit the scan returns.  2^-140 is far above
+ * any such rounding (at most 2^-150) and far below any distance that
+ * matters. */
+#define ISECT_SLAB_ABS 0x1p-140
+
 /* ------------------------------------------------------------ memory */
 
 /* a*b into *out; false if it does not fit in size_t. */

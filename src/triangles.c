@@ -171,6 +171,7 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
  * coordinate; the BVH's relative slab margin covers the ray origin's share
  * of the error.  The scene's reported bounds stay exact.
  */
+#if !defined(__SSE2__) /* the SSE2 path below pads three axes at a time */
 static inline void pad_triangle_ref(isect_prim_ref *r)
 {
     float m = 0.0f;
@@ -182,6 +183,7 @@ static inline void pad_triangle_ref(isect_prim_ref *r)
         r->hi[k] = isect__minf(r->hi[k] + pad, FLT_MAX);
     }
 }
+#endif
 
 
 /* Checks triangle i's indices (check: a shared index buffer, read for the

@@ -124,6 +124,7 @@ const isect_wide_kernel *const *isect__wide_kernels_available(void);
  * a relative error of gamma(3) = 3u/(1-3u), u = 2^-24.  Near distances are
  * moved down and far distances up by twice that (relative to |t|). */
 #define ISECT_SLAB_MARGIN (2.0f * (3.0f * 0x1p-24f) / (1.0f - 3.0f * 0x1p-24f))
+/* And by ISECT_SLAB_ABS (internal.h) as well. */
 
 /* The end of the segment as the box tests see it: best.t moved out by
  * 2^-10 of |best.t|.  The watertight t = T/det cancels on large triangles

@@ -33,8 +33,8 @@ static bool box_lane(const isect_node8 *n, int i, const isect_box_prep *b, float
         tnear = tn > tnear ? tn : tnear; /* NaN tn keeps tnear */
         tfar = tf < tfar ? tf : tfar;
     }
-    tnear *= signbit(tnear) ? 1.0 + ISECT_SLAB_MARGIN : 1.0 - ISECT_SLAB_MARGIN;
-    tfar *= signbit(tfar) ? 1.0 - ISECT_SLAB_MARGIN : 1.0 + ISECT_SLAB_MARGIN;
+    tnear = tnear * (signbit(tnear) ? 1.0 + ISECT_SLAB_MARGIN : 1.0 - ISECT_SLAB_MARGIN) - ISECT_SLAB_ABS;
+    tfar = tfar * (signbit(tfar) ? 1.0 - ISECT_SLAB_MARGIN : 1.0 + ISECT_SLAB_MARGIN) + ISECT_SLAB_ABS;
     *tnear_out = (float)tnear;
     return tnear <= tfar;
 }

@@ -4,6 +4,7 @@
  * AVX-512VL, where the compiler uses mask registers and compress).  Define
  * WIDE_KERNEL_NAME and WIDE_KERNEL_SYMBOL before including.
  */
+#include <float.h>
 #include <immintrin.h>
 
 typedef struct stack_entry {
@@ -47,8 +48,14 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
      * covers it, so the test stays conservative (Ize 2013).  Negative near
      * distances are only wrong in the safe direction once clamped by
      * tmin >= 0, hence the conditions: tmin >= 0, and magnitudes small
-     * enough (< 1e18) that no product overflows or meets 0 * inf.  Other
-     * rays take the exact sub-then-multiply test (node_test).
+     * enough (< 1e18) that no product overflows or meets 0 * inf.  Those
+     * relative bounds hold only above the denormal range: a reciprocal
+     * 1/d below FLT_MIN (|d| > 2^126) carries fewer bits, so such rays take
+     * the exact test too (found by fuzz_scene: a ray along -0x1.fffffep+127
+     * from a user box's face missed its hit at t = 0), and the slack gets
+     * an absolute 2^-140 for the roundings of o/d and of t that land in
+     * the denormal range (each at most 2^-150).  Other rays take the exact
+     * sub-then-multiply test (node_test).
      */
     const float k = 0x1p-21f;
     /* The three axes at once, lane by lane the same float operations as
@@ -61,7 +68,8 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
     const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), d);              /* 1 / dir */
     const __m128 oi = _mm_mul_ps(o, inv);                              /* org * inv */
     const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
-    const __m128 slack = _mm_mul_ps(_mm_set1_ps(k), _mm_and_ps(oi, abs_mask)); /* k * |oi| */
+    const __m128 slack = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(k), _mm_and_ps(oi, abs_mask)),
+                                    _mm_set1_ps(0x1p-140f)); /* k * |oi| + 2^-140 */
     const __m128 down = _mm_set1_ps(1.0f - k), up = _mm_set1_ps(1.0f + k);
     const __m128 c[6] = {
         o,
@@ -71,8 +79,9 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
         _mm_mul_ps(inv, up),                       /* inv * (1 + k) */
         _mm_sub_ps(_mm_mul_ps(oi, up), slack),     /* oi * (1 + k) - slack */
     };
-    const __m128 big = _mm_set1_ps(1e18f);
-    const int finite = _mm_movemask_ps(_mm_and_ps(_mm_cmplt_ps(_mm_and_ps(inv, abs_mask), big),
+    const __m128 big = _mm_set1_ps(1e18f), normal = _mm_set1_ps(FLT_MIN);
+    const __m128 inv_abs = _mm_and_ps(inv, abs_mask);
+    const int finite = _mm_movemask_ps(_mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)),
                                                   _mm_cmplt_ps(_mm_and_ps(o, abs_mask), big)));
     const int neg = _mm_movemask_ps(inv); /* signbit(inv) per axis */
     q->fast = r->ray.tmin >= 0.0f && w->max_abs < 1e18f && (finite & 7) == 7;
@@ -125,11 +134,12 @@ static inline unsigned node_test(const isect_node8 *n, const simd_ray *q, __m256
         }
     }
     const __m256d up = _mm256_set1_pd(1.0 + ISECT_SLAB_MARGIN), down = _mm256_set1_pd(1.0 - ISECT_SLAB_MARGIN);
+    const __m256d abs_margin = _mm256_set1_pd(ISECT_SLAB_ABS);
     unsigned mask = 0;
     __m128 tn_f[2];
     for (int h = 0; h < 2; h++) {
-        tnear[h] = _mm256_mul_pd(tnear[h], _mm256_blendv_pd(down, up, tnear[h]));
-        tfar[h] = _mm256_mul_pd(tfar[h], _mm256_blendv_pd(up, down, tfar[h]));
+        tnear[h] = _mm256_sub_pd(_mm256_mul_pd(tnear[h], _mm256_blendv_pd(down, up, tnear[h])), abs_margin);
+        tfar[h] = _mm256_add_pd(_mm256_mul_pd(tfar[h], _mm256_blendv_pd(up, down, tfar[h])), abs_margin);
         tn_f[h] = _mm256_cvtpd_ps(tnear[h]);
         mask |= (unsigned)_mm256_movemask_pd(_mm256_cmp_pd(tnear[h], tfar[h], _CMP_LE_OQ)) << (4 * h);
     }

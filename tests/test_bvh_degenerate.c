@@ -9,7 +9,8 @@
  * exactly on box planes (0 * inf = NaN), tmin = tmax at an exact hit, rays
  * in a triangle's plane, subnormal direction components, negative tmin;
  * spheres reaching past FLT_MAX; user boxes reaching to infinity, where a
- * plane minus the ray origin exceeds FLT_MAX.
+ * plane minus the ray origin exceeds FLT_MAX; user hits at t = -0 from just
+ * outside a box face.
  */
 #define _POSIX_C_SOURCE 200809L
 #include "test_bvh_common.h"
@@ -550,6 +551,80 @@ static void test_boxes_past_float_limit(tu_rng *rng)
     ts_free(&t);
 }
 
+/* User boxes with faces at 0 and rays that start just outside a face and
+ * move away from it along a huge direction component: the user's double
+ * test finds the box's far distance at t = -(offset / d), so small that
+ * it rounds to -0 (or to a denormal that still passes tmin), and reports a
+ * hit at t = -0 >= tmin = 0.  The exact slab distance of the BVH's box is
+ * below 0 there, and no relative margin moves it across 0: without the
+ * absolute margin (internal.h, ISECT_SLAB_ABS) the BVH culled these hits
+ * (fuzz_scene found the first ray and box below).  Binary traversal and
+ * every wide kernel this CPU runs, against the scan. */
+static void test_minus_zero_hits(tu_rng *rng)
+{
+    const float M = FLT_MAX;
+    tscene t = {0};
+    enum { NB = 24 };
+    ts_boxes(&t, rng, NB, 1.0f); /* values replaced below */
+    float *b = t.ubox[0];
+    const float box0[6] = {-M, -M, 2.75f, 0.0f, 0.0f, M};
+    memcpy(b, box0, sizeof box0);
+    for (size_t i = 1; i < NB; i++)
+        for (int k = 0; k < 3; k++) {
+            const bool below = tu_next(rng) % 2; /* the box on the negative or the positive side of 0 */
+            b[6 * i + k] = below ? -tu_range(rng, 1.0f, 8.0f) : 0.0f;
+            b[6 * i + 3 + k] = below ? 0.0f : tu_range(rng, 1.0f, 8.0f);
+        }
+    const float offs[] = {0x1.4484cp-100f, 1e-38f, 1e-40f, 0x1p-149f, 1e-20f};
+    size_t nr = 3000;
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    rays[0] = (isect_ray){{-7.5f, 0x1.4484cp-100f, 7.5f}, 0.0f, {-0x1.fffffep+127f, 0x1.93e594p+99f, 0.25f}, INFINITY};
+    for (size_t i = 1; i < nr; i++) {
+        isect_ray *r = &rays[i];
+        const float *bx = &b[6 * (tu_next(rng) % NB)];
+        const int a = (int)(tu_next(rng) % 3); /* the face's axis */
+        for (int k = 0; k < 3; k++) {
+            r->org[k] = tu_range(rng, bx[k], bx[3 + k]); /* inside the box on the other axes */
+            r->dir[k] = tu_range(rng, -1.0f, 1.0f);
+        }
+        /* just outside the face at 0, moving away fast */
+        const bool above = bx[3 + a] == 0.0f;
+        const float off = offs[tu_next(rng) % 5];
+        r->org[a] = above ? off : -off;
+        r->dir[a] = (above ? 1.0f : -1.0f) * (tu_next(rng) % 2 ? 0x1.93e594p+99f : 0x1p+120f);
+        r->tmin = 0.0f;
+        r->tmax = INFINITY;
+    }
+    compare_all(&t, rays, nr, "minus-zero hits"); /* binary traversal, default kernel */
+    isect_build_options so = scan_opts();
+    isect_scene *ref = ts_build(&t, &so);
+    answers a = answers_of(ref, rays, nr);
+    CHECK(a.hits[0].prim_id == 0 && signbit(a.hits[0].t)); /* the fuzzer's ray: its box at t = -0 */
+    CHECK(answers_hits(&a) > nr / 4);
+    isect_scene_release(ref);
+    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
+    const char *saved = getenv("ISECT_KERNEL");
+    char keep[64] = "";
+    if (saved)
+        snprintf(keep, sizeof keep, "%s", saved);
+    for (int k = 0; kernels[k]; k++) {
+        setenv("ISECT_KERNEL", kernels[k]->name, 1); /* read at commit */
+        isect_build_options o = bvh_opts(ISECT_BUILD_DEFAULT, 0, 0);
+        isect_scene *s = ts_build(&t, &o);
+        char what[96];
+        snprintf(what, sizeof what, "minus-zero hits, %s kernel", kernels[k]->name);
+        diff_answers(&a, s, rays, what);
+        isect_scene_release(s);
+    }
+    if (saved)
+        setenv("ISECT_KERNEL", keep, 1);
+    else
+        unsetenv("ISECT_KERNEL");
+    answers_free(&a);
+    free(rays);
+    ts_free(&t);
+}
+
 int main(void)
 {
     tu_rng rng;
@@ -567,5 +642,6 @@ int main(void)
     test_huge_rays(&rng);
     test_spheres_at_float_limit(&rng);
     test_boxes_past_float_limit(&rng);
+    test_minus_zero_hits(&rng);
     return tu_finish("test_bvh_degenerate");
 }
