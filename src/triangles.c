@@ -185,7 +185,6 @@ static inline void pad_triangle_ref(isect_prim_ref *r)
 }
 #endif
 
-
 /* Checks triangle i's indices (check: a shared index buffer, read for the
  * first time); false, with *bad set to the first bad index position if it
  * is the chunk's first, when one is out of range. */

@@ -248,8 +248,8 @@ static uint32_t blocks_for(uint32_t tris, uint32_t gens);
  * i = 1).  The same sums and strict comparisons, in the same k order, as
  * a loop over k for each i (so the same plan), written lane-parallel for
  * SIMD: the copy of er behind ISECT_WIDE infinities makes each shifted
- * row an unaligned load.  Was ~20 ms of a dragon's
- * 1-thread commit as branchy scalar loops. */
+ * row an unaligned load.  Against the branchy loops: plan_subtree 21.2M ->
+ * 18.8M instructions on bunny (callgrind). */
 static void divide_slots(const dp_cost *el, const dp_cost *er, float best[ISECT_WIDE], uint32_t k_out[ISECT_WIDE])
 {
     float pad[2 * ISECT_WIDE];
