@@ -139,7 +139,10 @@ static inline float isect__cull_limit(float best_t) { return best_t + fabsf(best
 /* Per-ray constants of the box test. */
 typedef struct isect_box_prep {
     float org[3];
-    float inv[3];  /* 1/dir; +-inf for zero components */
+    /* 1/dir in double: +-inf for zero components, finite for denormal ones
+     * (in float 1/2^-149 overflows to inf, and (plane - o) * inf put a box
+     * the ray reaches at t = 1.5e14 at infinity: fuzz_scene) */
+    double inv[3];
     int near_is_hi[3];
 } isect_box_prep;
 
@@ -147,7 +150,7 @@ static inline void isect__box_prep(const isect_ray_prep *r, isect_box_prep *b)
 {
     for (int i = 0; i < 3; i++) {
         b->org[i] = r->ray.org[i];
-        b->inv[i] = 1.0f / r->ray.dir[i];
+        b->inv[i] = 1.0 / (double)r->ray.dir[i];
         b->near_is_hi[i] = signbit(b->inv[i]) != 0;
     }
 }

@@ -16,8 +16,8 @@ typedef struct stack_entry {
 
 /* Per-ray broadcast constants. */
 typedef struct simd_ray {
-    __m256 org[3];     /* box test: origin */
-    __m256 inv[3];     /* 1/dir */
+    __m256 org[3];     /* exact box test: origin */
+    __m256d inv_d[3];  /* and 1/dir in double (finite for a denormal dir) */
     int near_off[3];   /* float offset of the near plane array in a node */
     int far_off[3];
     /* the fast box test (see node_test_fast): t = b * inv' - oi' */
@@ -71,14 +71,16 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
     const __m128 slack = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(k), _mm_and_ps(oi, abs_mask)),
                                     _mm_set1_ps(0x1p-140f)); /* k * |oi| + 2^-140 */
     const __m128 down = _mm_set1_ps(1.0f - k), up = _mm_set1_ps(1.0f + k);
-    const __m128 c[6] = {
+    const __m128 c[5] = {
         o,
-        inv,
         _mm_mul_ps(inv, down),                     /* inv * (1 - k) */
         _mm_add_ps(_mm_mul_ps(oi, down), slack),   /* oi * (1 - k) + slack */
         _mm_mul_ps(inv, up),                       /* inv * (1 + k) */
         _mm_sub_ps(_mm_mul_ps(oi, up), slack),     /* oi * (1 + k) - slack */
     };
+    /* the exact test's 1/dir in double: finite for a denormal dir, whose
+     * float reciprocal overflows (lane 3 of d is 1) */
+    const __m256d inv_d = _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_cvtps_pd(d));
     const __m128 big = _mm_set1_ps(1e18f), normal = _mm_set1_ps(FLT_MIN);
     const __m128 inv_abs = _mm_and_ps(inv, abs_mask);
     const int finite = _mm_movemask_ps(_mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)),
@@ -90,12 +92,14 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
         q->near_off[a] = 16 * a + (hi_first ? 8 : 0);
         q->far_off[a] = 16 * a + (hi_first ? 0 : 8);
         q->org[a] = lane(c[0], a);
-        q->inv[a] = lane(c[1], a);
-        q->inv_near[a] = lane(c[2], a);
-        q->oi_near[a] = lane(c[3], a);
-        q->inv_far[a] = lane(c[4], a);
-        q->oi_far[a] = lane(c[5], a);
+        q->inv_near[a] = lane(c[1], a);
+        q->oi_near[a] = lane(c[2], a);
+        q->inv_far[a] = lane(c[3], a);
+        q->oi_far[a] = lane(c[4], a);
     }
+    q->inv_d[0] = _mm256_permute4x64_pd(inv_d, 0x00);
+    q->inv_d[1] = _mm256_permute4x64_pd(inv_d, 0x55);
+    q->inv_d[2] = _mm256_permute4x64_pd(inv_d, 0xAA);
     q->offx = 32L * r->kx;
     q->offy = 32L * r->ky;
     q->offz = 32L * r->kz;
@@ -123,7 +127,7 @@ static inline unsigned node_test(const isect_node8 *n, const simd_ray *q, __m256
     const float *base = (const float *)n;
     __m256d tnear[2] = {lo4(tmin), hi4(tmin)}, tfar[2] = {lo4(tmax), hi4(tmax)};
     for (int a = 0; a < 3; a++) {
-        const __m256d o = lo4(q->org[a]), inv = lo4(q->inv[a]); /* broadcasts */
+        const __m256d o = lo4(q->org[a]), inv = q->inv_d[a]; /* broadcasts */
         const __m256 nb = _mm256_load_ps(base + q->near_off[a]), fb = _mm256_load_ps(base + q->far_off[a]);
         const __m256d tn[2] = {_mm256_mul_pd(_mm256_sub_pd(lo4(nb), o), inv), _mm256_mul_pd(_mm256_sub_pd(hi4(nb), o), inv)};
         const __m256d tf[2] = {_mm256_mul_pd(_mm256_sub_pd(lo4(fb), o), inv), _mm256_mul_pd(_mm256_sub_pd(hi4(fb), o), inv)};

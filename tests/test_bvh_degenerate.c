@@ -10,7 +10,7 @@
  * in a triangle's plane, subnormal direction components, negative tmin;
  * spheres reaching past FLT_MAX; user boxes reaching to infinity, where a
  * plane minus the ray origin exceeds FLT_MAX; user hits at t = -0 from just
- * outside a box face.
+ * outside a box face; rays with only denormal direction components.
  */
 #define _POSIX_C_SOURCE 200809L
 #include "test_bvh_common.h"
@@ -625,6 +625,82 @@ static void test_minus_zero_hits(tu_rng *rng)
     ts_free(&t);
 }
 
+/* Rays whose direction components are all denormal (2^-149 .. 2^-127): in
+ * float 1/d overflows to inf, and the wide kernels' exact box test, which
+ * multiplied (plane - o) by that float reciprocal, put a box the ray meets
+ * at t = 1.5e14 at infinity; an any-hit query (its interval ends at
+ * FLT_MAX) then culled it, while the scan finds the hit (fuzz_scene: the
+ * first ray below and the user box [2^-149, 2^-148]^3).  The reciprocal is
+ * now taken in double.  User boxes and spheres near the origin, closest
+ * and any hit, binary traversal and every wide kernel, against the scan. */
+static void test_denormal_directions(tu_rng *rng)
+{
+    tscene t = {0};
+    enum { NB = 16 };
+    ts_boxes(&t, rng, NB, 1.0f); /* values replaced below */
+    float *b = t.ubox[0];
+    const float d0 = 0x1p-149f;
+    const float box0[6] = {d0, d0, d0, 2 * d0, 2 * d0, 2 * d0};
+    memcpy(b, box0, sizeof box0);
+    for (size_t i = 1; i < NB; i++)
+        for (int k = 0; k < 3; k++) {
+            const float lo = tu_range(rng, -4.0f, 4.0f) * 1e-30f;
+            b[6 * i + k] = lo;
+            b[6 * i + 3 + k] = lo + tu_range(rng, 0.1f, 2.0f) * 1e-30f;
+        }
+    float *sp = ts_spheres(&t, 's', rng, 8, 0, 1.0f);
+    for (size_t i = 0; i < 8; i++) {
+        for (int k = 0; k < 3; k++)
+            sp[4 * i + k] = tu_range(rng, -4.0f, 4.0f) * 1e-30f;
+        sp[4 * i + 3] = tu_range(rng, 0.5f, 2.0f) * 1e-30f;
+    }
+    size_t nr = 3000;
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    const float o0 = -0x1.4484cp-100f;
+    rays[0] = (isect_ray){{o0, o0, o0}, 0.0f, {d0, d0, d0}, INFINITY};
+    for (size_t i = 1; i < nr; i++) {
+        isect_ray *r = &rays[i];
+        for (int k = 0; k < 3; k++) {
+            r->org[k] = tu_range(rng, -6.0f, 6.0f) * 1e-30f;
+            const float m = ldexpf(1.0f, -149 + (int)(tu_next(rng) % 23)); /* 2^-149 .. 2^-127 */
+            r->dir[k] = (tu_next(rng) % 2 ? m : -m) * (1.0f + (float)(tu_next(rng) % 8));
+        }
+        r->tmin = 0.0f;
+        r->tmax = INFINITY;
+    }
+    compare_all(&t, rays, nr, "denormal directions"); /* binary traversal, default kernel */
+    isect_build_options so = scan_opts();
+    isect_scene *ref = ts_build(&t, &so);
+    answers a = answers_of(ref, rays, nr);
+    CHECK_MSG(a.hits[0].geom_id != ISECT_INVALID_ID && a.occ[0], "the fuzzer's ray: geom %u prim %u, occluded %d",
+              a.hits[0].geom_id, a.hits[0].prim_id, (int)a.occ[0]);
+    CHECK(answers_hits(&a) > nr / 20);
+    isect_scene_release(ref);
+    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
+    const char *saved = getenv("ISECT_KERNEL");
+    char keep[64] = "";
+    if (saved)
+        snprintf(keep, sizeof keep, "%s", saved);
+    static const isect_build_quality qs[] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_HIGH};
+    for (int k = 0; kernels[k]; k++)
+        for (int qi = 0; qi < 2; qi++) {
+            setenv("ISECT_KERNEL", kernels[k]->name, 1); /* read at commit */
+            isect_build_options o = bvh_opts(qs[qi], 0, 0);
+            isect_scene *s = ts_build(&t, &o);
+            char what[96];
+            snprintf(what, sizeof what, "denormal directions, %s kernel, quality %d", kernels[k]->name, (int)qs[qi]);
+            diff_answers(&a, s, rays, what);
+            isect_scene_release(s);
+        }
+    if (saved)
+        setenv("ISECT_KERNEL", keep, 1);
+    else
+        unsetenv("ISECT_KERNEL");
+    answers_free(&a);
+    free(rays);
+    ts_free(&t);
+}
+
 int main(void)
 {
     tu_rng rng;
@@ -643,5 +719,6 @@ int main(void)
     test_spheres_at_float_limit(&rng);
     test_boxes_past_float_limit(&rng);
     test_minus_zero_hits(&rng);
+    test_denormal_directions(&rng);
     return tu_finish("test_bvh_degenerate");
 }
