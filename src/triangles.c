@@ -171,7 +171,7 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
  * coordinate; the BVH's relative slab margin covers the ray origin's share
  * of the error.  The scene's reported bounds stay exact.
  */
-#if !defined(__SSE2__) /* the SSE2 path below pads three axes at a time */
+#if !defined(__SSE2__) /* the SSE2 triangle_ref below pads three axes at a time */
 static inline void pad_triangle_ref(isect_prim_ref *r)
 {
     float m = 0.0f;
@@ -198,7 +198,36 @@ static inline bool indices_ok(const isect_geometry *g, size_t i, size_t *bad)
     return false;
 }
 
+/*
+ * One triangle's reference: its validity (the tests of
+ * isect__triangle_bounds), its box merged into the chunk's exact bounds
+ * acc, and the box written to r (padded when pad; r's ids are written by
+ * the caller, after this).  With SSE2 the same float operations and tie
+ * rules three axes at once, so the same boxes: the bounds pass was ~7% of a
+ * dragon's commit one scalar coordinate at a time.
+ */
 #if defined(__SSE2__)
+typedef struct box_acc {
+    __m128 lo, hi;
+} box_acc;
+
+static inline void acc_init(box_acc *acc)
+{
+    acc->lo = _mm_set1_ps(INFINITY);
+    acc->hi = _mm_set1_ps(-INFINITY);
+}
+
+static inline void acc_merge_into(const box_acc *acc, float lo[3], float hi[3])
+{
+    float t[4];
+    _mm_storeu_ps(t, acc->lo);
+    for (int k = 0; k < 3; k++)
+        lo[k] = isect__minf(lo[k], t[k]);
+    _mm_storeu_ps(t, acc->hi);
+    for (int k = 0; k < 3; k++)
+        hi[k] = isect__maxf(hi[k], t[k]);
+}
+
 /* p[0..2] in lanes 0..2, lane 3 zero, without reading past p[2] */
 static inline __m128 load_corner(const float *p)
 {
@@ -209,20 +238,75 @@ static inline bool same_corner(__m128 x, __m128 y)
 {
     return _mm_movemask_ps(_mm_cmpeq_ps(x, y)) == 0xF;
 }
+
+static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, isect_prim_ref *r, box_acc *acc)
+{
+    const uint32_t *ix = isect__triangle(g, (uint32_t)i);
+    const float *p0 = isect__vertex(g, ix[0]), *p1 = isect__vertex(g, ix[1]), *p2 = isect__vertex(g, ix[2]);
+    const __m128 a = load_corner(p0), b = load_corner(p1), c = load_corner(p2);
+    /* finite: x - x is +0 for every finite x, NaN for inf and NaN */
+    const __m128 d = _mm_add_ps(_mm_add_ps(_mm_sub_ps(a, a), _mm_sub_ps(b, b)), _mm_sub_ps(c, c));
+    if (_mm_movemask_ps(_mm_cmpeq_ps(d, _mm_setzero_ps())) != 0xF || same_corner(a, b) || same_corner(b, c) ||
+        same_corner(c, a) || zero_area(p0, p1, p2))
+        return false;
+    __m128 l = _mm_min_ps(a, _mm_min_ps(b, c)), h = _mm_max_ps(a, _mm_max_ps(b, c));
+    acc->lo = _mm_min_ps(acc->lo, l);
+    acc->hi = _mm_max_ps(acc->hi, h);
+    if (pad) { /* pad_triangle_ref */
+        const __m128 sign = _mm_set1_ps(-0.0f);
+        __m128 m = _mm_max_ps(_mm_andnot_ps(sign, l), _mm_andnot_ps(sign, h)); /* lane 3: 0 */
+        m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));
+        m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
+        const __m128 e = _mm_mul_ps(m, _mm_set1_ps(0x1p-21f));
+        l = _mm_max_ps(_mm_sub_ps(l, e), _mm_set1_ps(-FLT_MAX));
+        h = _mm_min_ps(_mm_add_ps(h, e), _mm_set1_ps(FLT_MAX));
+    }
+    /* each 16-byte store's lane 3 lands on an id, which the caller writes next */
+    _mm_storeu_ps(r->lo, l);
+    _mm_storeu_ps(r->hi, h);
+    return true;
+}
+#else
+typedef struct box_acc {
+    float lo[3], hi[3];
+} box_acc;
+
+static inline void acc_init(box_acc *acc)
+{
+    for (int k = 0; k < 3; k++) {
+        acc->lo[k] = INFINITY;
+        acc->hi[k] = -INFINITY;
+    }
+}
+
+static inline void acc_merge_into(const box_acc *acc, float lo[3], float hi[3])
+{
+    for (int k = 0; k < 3; k++) {
+        lo[k] = isect__minf(lo[k], acc->lo[k]);
+        hi[k] = isect__maxf(hi[k], acc->hi[k]);
+    }
+}
+
+static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, isect_prim_ref *r, box_acc *acc)
+{
+    if (!isect__triangle_bounds(g, (uint32_t)i, r->lo, r->hi))
+        return false;
+    for (int k = 0; k < 3; k++) {
+        acc->lo[k] = isect__minf(acc->lo[k], r->lo[k]);
+        acc->hi[k] = isect__maxf(acc->hi[k], r->hi[k]);
+    }
+    if (pad)
+        pad_triangle_ref(r);
+    return true;
+}
 #endif
 
 size_t isect__triangle_refs(const isect_geometry *g, size_t begin, size_t end, bool check, bool pad,
                             isect_prim_ref *refs, float lo[3], float hi[3], size_t *bad)
 {
     size_t invalid = 0;
-#if defined(__SSE2__)
-    /* Per triangle, the same float operations as isect__triangle_bounds and
-     * pad_triangle_ref, three axes at once (min and max pick the same
-     * operand on ties, so the boxes are the same bits): the bounds pass was
-     * ~7% of a dragon's commit one scalar coordinate at a time. */
-    __m128 clo = _mm_set1_ps(INFINITY), chi = _mm_set1_ps(-INFINITY);
-    const __m128 sign = _mm_set1_ps(-0.0f), zero = _mm_setzero_ps();
-    const __m128 fmax = _mm_set1_ps(FLT_MAX), fmin = _mm_set1_ps(-FLT_MAX);
+    box_acc acc;
+    acc_init(&acc);
     for (size_t i = begin; i < end; i++) {
         isect_prim_ref *r = &refs[g->prim_offset + i];
         if (check && !indices_ok(g, i, bad)) {
@@ -230,69 +314,13 @@ size_t isect__triangle_refs(const isect_geometry *g, size_t begin, size_t end, b
             r->geom_id = ISECT_INVALID_ID;
             continue; /* the commit fails: nothing else is read */
         }
-        const uint32_t *ix = isect__triangle(g, (uint32_t)i);
-        const float *p0 = isect__vertex(g, ix[0]), *p1 = isect__vertex(g, ix[1]), *p2 = isect__vertex(g, ix[2]);
-        const __m128 a = load_corner(p0), b = load_corner(p1), c = load_corner(p2);
-        /* finite: x - x is +0 for every finite x, NaN for inf and NaN */
-        const __m128 d = _mm_add_ps(_mm_add_ps(_mm_sub_ps(a, a), _mm_sub_ps(b, b)), _mm_sub_ps(c, c));
-        bool ok = _mm_movemask_ps(_mm_cmpeq_ps(d, zero)) == 0xF;
-        ok = ok && !same_corner(a, b) && !same_corner(b, c) && !same_corner(c, a) && !zero_area(p0, p1, p2);
-        g->valid[i] = ok;
-        r->prim_id = (uint32_t)i;
-        if (!ok) {
-            r->geom_id = ISECT_INVALID_ID;
-            invalid++;
-            continue;
-        }
-        __m128 l = _mm_min_ps(a, _mm_min_ps(b, c)), h = _mm_max_ps(a, _mm_max_ps(b, c));
-        clo = _mm_min_ps(clo, l);
-        chi = _mm_max_ps(chi, h);
-        if (pad) {
-            __m128 m = _mm_max_ps(_mm_andnot_ps(sign, l), _mm_andnot_ps(sign, h)); /* lane 3: 0 */
-            m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));
-            m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
-            const __m128 e = _mm_mul_ps(m, _mm_set1_ps(0x1p-21f));
-            l = _mm_max_ps(_mm_sub_ps(l, e), fmin);
-            h = _mm_min_ps(_mm_add_ps(h, e), fmax);
-        }
-        /* lo then geom_id, hi then prim_id: each 16-byte store's lane 3 is
-         * overwritten by the id */
-        _mm_storeu_ps(r->lo, l);
-        r->geom_id = g->id;
-        _mm_storeu_ps(r->hi, h);
-        r->prim_id = (uint32_t)i;
-    }
-    float t[4];
-    _mm_storeu_ps(t, clo);
-    for (int k = 0; k < 3; k++)
-        lo[k] = isect__minf(lo[k], t[k]);
-    _mm_storeu_ps(t, chi);
-    for (int k = 0; k < 3; k++)
-        hi[k] = isect__maxf(hi[k], t[k]);
-#else
-    for (size_t i = begin; i < end; i++) {
-        isect_prim_ref *r = &refs[g->prim_offset + i];
-        if (check && !indices_ok(g, i, bad)) {
-            g->valid[i] = 0;
-            r->geom_id = ISECT_INVALID_ID;
-            continue; /* the commit fails: nothing else is read */
-        }
-        const bool ok = isect__triangle_bounds(g, (uint32_t)i, r->lo, r->hi);
+        const bool ok = triangle_ref(g, i, pad, r, &acc);
         g->valid[i] = ok;
         r->geom_id = ok ? g->id : ISECT_INVALID_ID;
         r->prim_id = (uint32_t)i;
-        if (!ok) {
-            invalid++;
-            continue;
-        }
-        for (int k = 0; k < 3; k++) {
-            lo[k] = isect__minf(lo[k], r->lo[k]);
-            hi[k] = isect__maxf(hi[k], r->hi[k]);
-        }
-        if (pad)
-            pad_triangle_ref(r);
+        invalid += !ok;
     }
-#endif
+    acc_merge_into(&acc, lo, hi);
     return invalid;
 }
 

@@ -597,11 +597,43 @@ static double bvh_node_area(const isect_bvh_node *n)
     return box_area(&b);
 }
 
-/* count_subtree for bvh_build.c's tree (c->bn), with the statistics */
-static uint32_t count_stats(collapse *c, tree_stats *ts, uint32_t node, unsigned depth)
+/*
+ * count_subtree for bvh_build.c's tree (c->bn), with the statistics, on the
+ * threads: the subtrees below depth STATS_SPLIT_DEPTH (at most 64) each
+ * with its own sums, then the nodes above them and the subtrees' sums in
+ * preorder.  The split depends on the tree only, so the sums (and the SAH
+ * cost's last bits) are the same for every thread count.  It was the
+ * collapse's longest serial step (7.5 ms of a dragon's 2-thread commit).
+ */
+#define STATS_SPLIT_DEPTH 7u
+#define STATS_SUBTREES_MAX (1u << (STATS_SPLIT_DEPTH - 1))
+
+typedef struct stats_job {
+    collapse *c;
+    double root_area;
+    uint32_t root[STATS_SUBTREES_MAX];
+    isect_scene_stats part[STATS_SUBTREES_MAX];
+    uint32_t count[STATS_SUBTREES_MAX];
+    size_t n;
+} stats_job;
+
+/* Counts and statistics of node's subtree (node at `depth`).  With a job
+ * (the top pass), a node at the split depth is not walked: its subtree's
+ * sums, job->part[*next], are merged in. */
+static uint32_t count_stats(collapse *c, tree_stats *ts, uint32_t node, unsigned depth, stats_job *job,
+                            size_t *next)
 {
-    const isect_bvh_node *nd = &c->bn[node];
     isect_scene_stats *st = ts->st;
+    if (job && depth == STATS_SPLIT_DEPTH) {
+        const isect_scene_stats *q = &job->part[*next];
+        st->sah_cost += q->sah_cost;
+        st->leaf_count += q->leaf_count;
+        st->max_depth = q->max_depth > st->max_depth ? q->max_depth : st->max_depth;
+        st->max_leaf_primitives =
+            q->max_leaf_primitives > st->max_leaf_primitives ? q->max_leaf_primitives : st->max_leaf_primitives;
+        return job->count[(*next)++];
+    }
+    const isect_bvh_node *nd = &c->bn[node];
     const double ratio = ts->root_area > 0.0 ? bvh_node_area(nd) / ts->root_area : 1.0;
     if (depth > st->max_depth)
         st->max_depth = depth;
@@ -615,32 +647,12 @@ static uint32_t count_stats(collapse *c, tree_stats *ts, uint32_t node, unsigned
     } else {
         st->sah_cost += ratio * SAH_TRAV;
         const uint32_t l = nd->index;
-        n = count_stats(c, ts, l, depth + 1);
-        n += count_stats(c, ts, l + 1, depth + 1);
+        n = count_stats(c, ts, l, depth + 1, job, next);
+        n += count_stats(c, ts, l + 1, depth + 1, job, next);
     }
     c->plan[node].count = n;
     return n;
 }
-
-/*
- * count_stats on the threads: the subtrees below depth STATS_SPLIT_DEPTH
- * (at most 64) each with its own sums, then the nodes above them and the
- * subtrees' sums in preorder.  The split depends on the tree only, so the
- * sums (and the SAH cost's last bits) are the same for every thread count.
- * It was the collapse's longest serial step (7.5 ms of a dragon's 2-thread
- * commit).
- */
-#define STATS_SPLIT_DEPTH 7u
-#define STATS_SUBTREES_MAX (1u << (STATS_SPLIT_DEPTH - 1))
-
-typedef struct stats_job {
-    collapse *c;
-    double root_area;
-    uint32_t root[STATS_SUBTREES_MAX];
-    isect_scene_stats part[STATS_SUBTREES_MAX];
-    uint32_t count[STATS_SUBTREES_MAX];
-    size_t n;
-} stats_job;
 
 /* the roots of the subtrees at depth STATS_SPLIT_DEPTH, in preorder */
 static void stats_roots(stats_job *j, uint32_t node, unsigned depth)
@@ -662,42 +674,8 @@ static void stats_range(void *p, size_t begin, size_t end)
     for (size_t i = begin; i < end; i++) {
         memset(&j->part[i], 0, sizeof j->part[i]);
         tree_stats ts = {&j->part[i], j->root_area};
-        j->count[i] = count_stats(j->c, &ts, j->root[i], STATS_SPLIT_DEPTH);
+        j->count[i] = count_stats(j->c, &ts, j->root[i], STATS_SPLIT_DEPTH, NULL, NULL);
     }
-}
-
-/* the nodes above the split depth, and the subtrees' sums merged in */
-static uint32_t stats_top(stats_job *j, tree_stats *ts, uint32_t node, unsigned depth, size_t *next)
-{
-    if (depth == STATS_SPLIT_DEPTH) {
-        const isect_scene_stats *q = &j->part[*next];
-        isect_scene_stats *st = ts->st;
-        st->sah_cost += q->sah_cost;
-        st->leaf_count += q->leaf_count;
-        st->max_depth = q->max_depth > st->max_depth ? q->max_depth : st->max_depth;
-        st->max_leaf_primitives =
-            q->max_leaf_primitives > st->max_leaf_primitives ? q->max_leaf_primitives : st->max_leaf_primitives;
-        return j->count[(*next)++];
-    }
-    const isect_bvh_node *nd = &j->c->bn[node];
-    isect_scene_stats *st = ts->st;
-    const double ratio = ts->root_area > 0.0 ? bvh_node_area(nd) / ts->root_area : 1.0;
-    if (depth > st->max_depth)
-        st->max_depth = depth;
-    uint32_t n;
-    if (nd->count) {
-        n = nd->count;
-        st->leaf_count++;
-        st->sah_cost += ratio * SAH_ISECT * n;
-        if (n > st->max_leaf_primitives)
-            st->max_leaf_primitives = n;
-    } else {
-        st->sah_cost += ratio * SAH_TRAV;
-        n = stats_top(j, ts, nd->index, depth + 1, next);
-        n += stats_top(j, ts, nd->index + 1, depth + 1, next);
-    }
-    j->c->plan[node].count = n;
-    return n;
 }
 
 /* count_stats of the whole tree (root at depth 1) on the threads */
@@ -710,7 +688,7 @@ static uint32_t count_stats_parallel(collapse *c, tree_stats *ts, uint32_t root,
     stats_roots(&j, root, 1);
     isect__parallel_for(j.n, 1, threads, stats_range, &j);
     size_t next = 0;
-    return stats_top(&j, ts, root, 1, &next);
+    return count_stats(c, ts, root, 1, &j, &next);
 }
 
 /* The plan's tasks: maximal binary subtrees of at most task_max

@@ -69,7 +69,7 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
     const __m128 oi = _mm_mul_ps(o, inv);                              /* org * inv */
     const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
     const __m128 slack = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(k), _mm_and_ps(oi, abs_mask)),
-                                    _mm_set1_ps(0x1p-140f)); /* k * |oi| + 2^-140 */
+                                    _mm_set1_ps((float)ISECT_SLAB_ABS)); /* k * |oi| + 2^-140 */
     const __m128 down = _mm_set1_ps(1.0f - k), up = _mm_set1_ps(1.0f + k);
     const __m128 c[5] = {
         o,
