@@ -487,6 +487,34 @@ static void test_spheres_at_float_limit(tu_rng *rng)
     ts_free(&t);
 }
 
+/* Every wide kernel this CPU runs (forced through ISECT_KERNEL, which a
+ * commit reads), on t built at each of the nq qualities qs: the answers to
+ * rays must be ref's (the scan's), byte for byte.  The caller's
+ * ISECT_KERNEL is restored. */
+static void diff_every_kernel(const tscene *t, const answers *ref, const isect_ray *rays,
+                              const isect_build_quality *qs, int nq, const char *label)
+{
+    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
+    const char *saved = getenv("ISECT_KERNEL");
+    char keep[64] = "";
+    if (saved)
+        snprintf(keep, sizeof keep, "%s", saved);
+    for (int k = 0; kernels[k]; k++)
+        for (int qi = 0; qi < nq; qi++) {
+            setenv("ISECT_KERNEL", kernels[k]->name, 1);
+            isect_build_options o = bvh_opts(qs[qi], 0, 0);
+            isect_scene *s = ts_build(t, &o);
+            char what[128];
+            snprintf(what, sizeof what, "%s, %s kernel, quality %d", label, kernels[k]->name, (int)qs[qi]);
+            diff_answers(ref, s, rays, what);
+            isect_scene_release(s);
+        }
+    if (saved)
+        setenv("ISECT_KERNEL", keep, 1);
+    else
+        unsetenv("ISECT_KERNEL");
+}
+
 /* User boxes from +-FLT_MAX (or 1e38) to +-inf, and rays whose origin and
  * direction components are about 1e37: a box plane minus the origin then
  * exceeds FLT_MAX, which in a float slab test overflows to inf and culls
@@ -528,24 +556,8 @@ static void test_boxes_past_float_limit(tu_rng *rng)
     CHECK(a.hits[0].prim_id == 0); /* the fuzzer's ray hits its box */
     CHECK(answers_hits(&a) > nr / 20);
     isect_scene_release(ref);
-    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
-    const char *saved = getenv("ISECT_KERNEL");
-    char keep[64] = "";
-    if (saved)
-        snprintf(keep, sizeof keep, "%s", saved);
-    for (int k = 0; kernels[k]; k++) {
-        setenv("ISECT_KERNEL", kernels[k]->name, 1); /* read at commit */
-        isect_build_options o = bvh_opts(ISECT_BUILD_DEFAULT, 0, 0);
-        isect_scene *s = ts_build(&t, &o);
-        char what[96];
-        snprintf(what, sizeof what, "boxes past the float limit, %s kernel", kernels[k]->name);
-        diff_answers(&a, s, rays, what);
-        isect_scene_release(s);
-    }
-    if (saved)
-        setenv("ISECT_KERNEL", keep, 1);
-    else
-        unsetenv("ISECT_KERNEL");
+    static const isect_build_quality default_only[] = {ISECT_BUILD_DEFAULT};
+    diff_every_kernel(&t, &a, rays, default_only, 1, "boxes past the float limit");
     answers_free(&a);
     free(rays);
     ts_free(&t);
@@ -602,24 +614,8 @@ static void test_minus_zero_hits(tu_rng *rng)
     CHECK(a.hits[0].prim_id == 0 && signbit(a.hits[0].t)); /* the fuzzer's ray: its box at t = -0 */
     CHECK(answers_hits(&a) > nr / 4);
     isect_scene_release(ref);
-    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
-    const char *saved = getenv("ISECT_KERNEL");
-    char keep[64] = "";
-    if (saved)
-        snprintf(keep, sizeof keep, "%s", saved);
-    for (int k = 0; kernels[k]; k++) {
-        setenv("ISECT_KERNEL", kernels[k]->name, 1); /* read at commit */
-        isect_build_options o = bvh_opts(ISECT_BUILD_DEFAULT, 0, 0);
-        isect_scene *s = ts_build(&t, &o);
-        char what[96];
-        snprintf(what, sizeof what, "minus-zero hits, %s kernel", kernels[k]->name);
-        diff_answers(&a, s, rays, what);
-        isect_scene_release(s);
-    }
-    if (saved)
-        setenv("ISECT_KERNEL", keep, 1);
-    else
-        unsetenv("ISECT_KERNEL");
+    static const isect_build_quality default_only[] = {ISECT_BUILD_DEFAULT};
+    diff_every_kernel(&t, &a, rays, default_only, 1, "minus-zero hits");
     answers_free(&a);
     free(rays);
     ts_free(&t);
@@ -676,26 +672,8 @@ static void test_denormal_directions(tu_rng *rng)
               a.hits[0].geom_id, a.hits[0].prim_id, (int)a.occ[0]);
     CHECK(answers_hits(&a) > nr / 20);
     isect_scene_release(ref);
-    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
-    const char *saved = getenv("ISECT_KERNEL");
-    char keep[64] = "";
-    if (saved)
-        snprintf(keep, sizeof keep, "%s", saved);
     static const isect_build_quality qs[] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_HIGH};
-    for (int k = 0; kernels[k]; k++)
-        for (int qi = 0; qi < 2; qi++) {
-            setenv("ISECT_KERNEL", kernels[k]->name, 1); /* read at commit */
-            isect_build_options o = bvh_opts(qs[qi], 0, 0);
-            isect_scene *s = ts_build(&t, &o);
-            char what[96];
-            snprintf(what, sizeof what, "denormal directions, %s kernel, quality %d", kernels[k]->name, (int)qs[qi]);
-            diff_answers(&a, s, rays, what);
-            isect_scene_release(s);
-        }
-    if (saved)
-        setenv("ISECT_KERNEL", keep, 1);
-    else
-        unsetenv("ISECT_KERNEL");
+    diff_every_kernel(&t, &a, rays, qs, 2, "denormal directions");
     answers_free(&a);
     free(rays);
     ts_free(&t);
