@@ -32,6 +32,19 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/wide_avx512.c PROPERTIES
     COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mfma")
 endif()
+# Development only (bench/kernel_ab.sh): a second copy of the SIMD kernel,
+# compiled from the file named here for AVX-512 and registered as the kernel
+# "avx512b", so that `isect bench --b-env ISECT_KERNEL=avx512b` compares two
+# versions of the kernel in one process on the same tree and rays.
+set(ISECT_KERNEL_B "" CACHE FILEPATH "development: a wide_simd.inc variant built as kernel 'avx512b'")
+if(ISECT_KERNEL_B AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
+  target_sources(isect_objects PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/bench/kernel_b.c)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/bench/kernel_b.c PROPERTIES
+    COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mfma"
+    COMPILE_DEFINITIONS "ISECT_KERNEL_B_FILE=\"${ISECT_KERNEL_B}\"")
+  target_include_directories(isect_objects PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  target_compile_definitions(isect_objects PRIVATE ISECT_HAVE_KERNEL_B)
+endif()
 target_include_directories(isect_objects PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_options(isect_objects PRIVATE -fvisibility=hidden)
 target_compile_definitions(isect_objects PRIVATE _GNU_SOURCE)

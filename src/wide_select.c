@@ -33,7 +33,12 @@ static bool cpu_has_avx512(void)
 /* Filled once: commits on several threads call this at the same time, and
  * rewriting the list on every call was a data race (ThreadSanitizer,
  * tests/test_tsan_stress.c). */
-static const isect_wide_kernel *kernel_list[4];
+#ifdef ISECT_HAVE_KERNEL_B
+/* bench/kernel_b.c: a development build's second AVX-512 kernel, never the
+ * default (it is listed before avx512), chosen only by ISECT_KERNEL */
+extern const isect_wide_kernel isect__wide_kernel_avx512b;
+#endif
+static const isect_wide_kernel *kernel_list[5];
 static pthread_once_t kernel_list_once = PTHREAD_ONCE_INIT;
 
 static void fill_kernel_list(void)
@@ -42,6 +47,10 @@ static void fill_kernel_list(void)
     kernel_list[n++] = &isect__wide_kernel_scalar;
     if (cpu_has_avx2() && isect__wide_kernel_avx2.intersect)
         kernel_list[n++] = &isect__wide_kernel_avx2;
+#ifdef ISECT_HAVE_KERNEL_B
+    if (cpu_has_avx512())
+        kernel_list[n++] = &isect__wide_kernel_avx512b;
+#endif
     if (cpu_has_avx512() && isect__wide_kernel_avx512.intersect)
         kernel_list[n++] = &isect__wide_kernel_avx512;
     kernel_list[n] = NULL;

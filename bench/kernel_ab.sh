@@ -1,0 +1,47 @@
+#!/bin/bash
+# kernel_ab.sh: the working tree's SIMD kernel (src/wide_simd.inc) against
+# another version of it, in one process on the same trees and rays.
+#
+#   bench/kernel_ab.sh [BASE] [SCENES...]
+#
+# BASE is a git revision (default HEAD) whose src/wide_simd.inc is built as
+# a second AVX-512 kernel, "avx512b" (CMake option ISECT_KERNEL_B,
+# bench/kernel_b.c); `isect bench --b-env ISECT_KERNEL=avx512b` then traces
+# scene A (this tree's kernel) and scene B (BASE's) pass by pass, and its B/A
+# column is BASE's speed over this tree's: below 1, the working tree is
+# faster.  Its "B hits differ" column must be 0.  Only the kernel file is
+# swapped: the variant must compile against this tree's wide.h.  Needs an
+# AVX-512 CPU.  Environment: BUILD (default build-kernel-ab), THREADS
+# (default 1), REPEAT (default 7), QUALITY (default default), SCN (the
+# scenes' directory, default ../shared/scenes), CAMERAS (default
+# ../shared/bench/cameras.txt, if present).
+set -euo pipefail
+here=$(cd "$(dirname "$0")/.." && pwd)
+BASE=${1:-HEAD}
+shift || true
+BUILD=${BUILD:-$here/build-kernel-ab}
+THREADS=${THREADS:-1}
+REPEAT=${REPEAT:-7}
+QUALITY=${QUALITY:-default}
+SCN=${SCN:-$here/../shared/scenes}
+CAMERAS=${CAMERAS:-$here/../shared/bench/cameras.txt}
+if [ $# -eq 0 ]; then
+  set -- bunny crytek_sponza dragon
+fi
+grep -q avx512f /proc/cpuinfo || { echo "kernel_ab.sh: this CPU has no AVX-512" >&2; exit 2; }
+mkdir -p "$BUILD"
+git -C "$here" show "$BASE:src/wide_simd.inc" > "$BUILD/kernel_b.inc.new"
+# rewrite the variant only when it changed, so that make rebuilds only what it must
+cmp -s "$BUILD/kernel_b.inc.new" "$BUILD/kernel_b.inc" 2>/dev/null || mv "$BUILD/kernel_b.inc.new" "$BUILD/kernel_b.inc"
+rm -f "$BUILD/kernel_b.inc.new"
+cmake -S "$here" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DISECT_KERNEL_B="$BUILD/kernel_b.inc" > /dev/null
+cmake --build "$BUILD" --target isect -j "$(nproc)" > /dev/null
+scenes=()
+for sc in "$@"; do
+  if [ -f "$sc" ]; then scenes+=("$sc"); else scenes+=("$SCN/$sc.obj.gz"); fi
+done
+cam=()
+[ -f "$CAMERAS" ] && cam=(--camera-file "$CAMERAS")
+echo "A = working tree's kernel (avx512), B = $BASE's (avx512b)"
+"$BUILD/bin/isect" bench "${scenes[@]}" "${cam[@]}" --threads "$THREADS" --repeat "$REPEAT" \
+  --quality "$QUALITY" --b-env ISECT_KERNEL=avx512b
