@@ -198,10 +198,24 @@ static inline __attribute__((always_inline)) unsigned tri_block_test(const isect
     __m256 V = _mm256_sub_ps(_mm256_mul_ps(Ax, Cy), _mm256_mul_ps(Ay, Cx));
     __m256 W = _mm256_sub_ps(_mm256_mul_ps(Bx, Ay), _mm256_mul_ps(By, Ax));
     const __m256 zero = _mm256_setzero_ps();
-    unsigned zmask = (unsigned)_mm256_movemask_ps(_mm256_or_ps(
+    const unsigned zmask = (unsigned)_mm256_movemask_ps(_mm256_or_ps(
         _mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_EQ_OQ), _mm256_cmp_ps(V, zero, _CMP_EQ_OQ)),
         _mm256_cmp_ps(W, zero, _CMP_EQ_OQ)));
-    if (__builtin_expect(zmask != 0, 0)) {
+    unsigned ok;
+    if (__builtin_expect(zmask == 0, 1)) {
+        /*
+         * No edge function is zero.  The scalar test's "the signs agree
+         * and det != 0" is then "the three sign bits are equal" (det, a
+         * sum of nonzero terms of one sign, cannot be zero): the lanes
+         * whose (U ^ V) | (U ^ W) has its sign bit clear.  A NaN lane (an
+         * empty lane's NaN corners, or an overflow) is taken out here as
+         * well; the scalar test lets it through to the t test, which
+         * rejects it, so the hits are the same, and a block whose only
+         * passing lanes are empty ones is left before the division.
+         */
+        const __m256 differ = _mm256_or_ps(_mm256_xor_ps(U, V), _mm256_xor_ps(U, W));
+        ok = ~(unsigned)_mm256_movemask_ps(differ) & (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(U, U, _CMP_ORD_Q));
+    } else {
         /* the paper's double-precision fallback, lane by lane */
         float ax[8], ay[8], bx[8], by[8], cx[8], cy[8], uu[8], vv[8], ww[8];
         _mm256_storeu_ps(ax, Ax), _mm256_storeu_ps(ay, Ay), _mm256_storeu_ps(bx, Bx);
@@ -216,25 +230,30 @@ static inline __attribute__((always_inline)) unsigned tri_block_test(const isect
         U = _mm256_loadu_ps(uu);
         V = _mm256_loadu_ps(vv);
         W = _mm256_loadu_ps(ww);
+        /* the scalar test's comparisons (zeros allowed: edges hit): lanes
+         * with mixed signs or det == 0 are out (NaN det stays in, as in
+         * the scalar code, and fails the t test below) */
+        const __m256 neg = _mm256_or_ps(
+            _mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_LT_OQ), _mm256_cmp_ps(V, zero, _CMP_LT_OQ)),
+            _mm256_cmp_ps(W, zero, _CMP_LT_OQ));
+        const __m256 pos = _mm256_or_ps(
+            _mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_GT_OQ), _mm256_cmp_ps(V, zero, _CMP_GT_OQ)),
+            _mm256_cmp_ps(W, zero, _CMP_GT_OQ));
+        const __m256 det = _mm256_add_ps(_mm256_add_ps(U, V), W);
+        ok = (unsigned)_mm256_movemask_ps(
+            _mm256_andnot_ps(_mm256_and_ps(neg, pos), _mm256_cmp_ps(det, zero, _CMP_NEQ_UQ)));
     }
-    const __m256 neg = _mm256_or_ps(_mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_LT_OQ), _mm256_cmp_ps(V, zero, _CMP_LT_OQ)),
-                                    _mm256_cmp_ps(W, zero, _CMP_LT_OQ));
-    const __m256 pos = _mm256_or_ps(_mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_GT_OQ), _mm256_cmp_ps(V, zero, _CMP_GT_OQ)),
-                                    _mm256_cmp_ps(W, zero, _CMP_GT_OQ));
-    const __m256 det = _mm256_add_ps(_mm256_add_ps(U, V), W);
-    /* lanes with mixed signs or det == 0 are out (NaN det stays in, as in
-     * the scalar code, and fails the t test below) */
-    __m256 ok = _mm256_andnot_ps(_mm256_and_ps(neg, pos), _mm256_cmp_ps(det, zero, _CMP_NEQ_UQ));
-    if (_mm256_movemask_ps(ok) == 0)
+    if (ok == 0)
         return 0;
+    const __m256 det = _mm256_add_ps(_mm256_add_ps(U, V), W);
     const __m256 Az = _mm256_mul_ps(q->Sz, Akz);
     const __m256 Bz = _mm256_mul_ps(q->Sz, Bkz);
     const __m256 Cz = _mm256_mul_ps(q->Sz, Ckz);
     const __m256 T = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(U, Az), _mm256_mul_ps(V, Bz)), _mm256_mul_ps(W, Cz));
     const __m256 rcp = _mm256_div_ps(_mm256_set1_ps(1.0f), det);
     const __m256 t = _mm256_mul_ps(T, rcp);
-    ok = _mm256_and_ps(ok, _mm256_and_ps(_mm256_cmp_ps(t, tmin, _CMP_GE_OQ), _mm256_cmp_ps(t, tmax, _CMP_LE_OQ)));
-    unsigned mask = (unsigned)_mm256_movemask_ps(ok);
+    const unsigned mask =
+        ok & (unsigned)_mm256_movemask_ps(_mm256_and_ps(_mm256_cmp_ps(t, tmin, _CMP_GE_OQ), _mm256_cmp_ps(t, tmax, _CMP_LE_OQ)));
     if (mask) {
         *t_out = t;
         *u_out = _mm256_mul_ps(V, rcp);
