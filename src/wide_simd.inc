@@ -88,9 +88,11 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
     const int neg = _mm_movemask_ps(inv); /* signbit(inv) per axis */
     q->fast = r->ray.tmin >= 0.0f && w->max_abs < 1e18f && (finite & 7) == 7;
     for (int a = 0; a < 3; a++) {
+        /* arithmetic, not a choice: gcc made a branch of the choice for
+         * x, mispredicted on incoherent rays */
         const int hi_first = (neg >> a) & 1;
-        q->near_off[a] = 16 * a + (hi_first ? 8 : 0);
-        q->far_off[a] = 16 * a + (hi_first ? 0 : 8);
+        q->near_off[a] = 16 * a + 8 * hi_first;
+        q->far_off[a] = 16 * a + 8 - 8 * hi_first;
         q->org[a] = lane(c[0], a);
         q->inv_near[a] = lane(c[1], a);
         q->oi_near[a] = lane(c[2], a);
