@@ -3,15 +3,16 @@
  * sets of PROTOCOL.md §4 made in memory (primary rays; shadow and diffuse
  * rays from isect's primary hits), the build time, the BVH's bytes per
  * triangle, and the median Mrays/s of each set at each thread count.  With
- * --vs-embree, Embree 3 runs in the same process on the same rays right
- * after isect (same chunking, same threads), the ratio isect/Embree is
- * printed, and the hits are compared by the rules of PROTOCOL.md §5.
- * With --b-quality and/or --b-env, a second isect scene B (another build
- * quality, or an environment variable the library reads at commit, such as
- * ISECT_KERNEL) is built from the same mesh and traced on the same rays,
- * alternating with the first pass by pass: an A/B comparison of two
- * configurations in one process, where the machine's drift between runs
- * cannot masquerade as a difference.
+ * --vs-embree, Embree 3 runs in the same process on the same rays (same
+ * chunking, same threads), the ratio isect/Embree is printed, and the hits
+ * are compared by the rules of PROTOCOL.md §5.  With --b-quality and/or
+ * --b-env, a second isect scene B (another build quality, or an environment
+ * variable the library reads at commit, such as ISECT_KERNEL) is built from
+ * the same mesh and traced on the same rays.  All of them alternate pass by
+ * pass (A, B, Embree, A, ...), and each ratio is the median over the rounds
+ * of the ratio of neighbouring passes: on a shared machine the drift
+ * between rounds (another tenant, the clock) then cannot masquerade as a
+ * difference.
  */
 #include "commands.h"
 #include "default_scene.h"
@@ -40,13 +41,16 @@ static const char *bench_usage =
     "  --seed S              diffuse-ray seed (default 1)\n"
     "  --quality fast|default|high   isect BVH build quality (default: default)\n"
     "  --vs-embree           also run Embree 3 in process (rtcIntersect1/rtcOccluded1),\n"
-    "                        print isect/Embree and the hit disagreements (PROTOCOL.md §5)\n"
+    "                        alternating with isect pass by pass; print isect/Embree (the\n"
+    "                        median of the pass-by-pass ratios) and the hit disagreements\n"
+    "                        (PROTOCOL.md §5)\n"
     "  --ref DIR             check against `embree-peer gen` output in DIR: make shadow and\n"
     "                        diffuse rays from DIR/primary.hits, require every generated ray\n"
     "                        to equal DIR/*.rays bit for bit, compare hits with DIR/*.hits\n"
     "  --b-quality fast|default|high   also build scene B with this quality, trace A and B\n"
-    "                        alternately pass by pass, print B's Mrays/s, B/A and how many\n"
-    "                        of B's hits differ from A's in any bit\n"
+    "                        alternately pass by pass, print B's Mrays/s, B/A (the median of\n"
+    "                        the pass-by-pass ratios) and how many of B's hits differ from\n"
+    "                        A's in any bit\n"
     "  --b-env VAR=VALUE     scene B is committed with VAR=VALUE in the environment (e.g.\n"
     "                        ISECT_KERNEL=avx2); alone, B has A's quality\n"
     "  --csv FILE            one row per (scene, set, threads)\n";
@@ -151,32 +155,44 @@ typedef struct ray_set {
     tool_hit16 *ref; /* from --ref, or NULL */
 } ray_set;
 
-static double median_pass(bool embree, void *scene, const ray_set *s, tool_hit16 *hits,
-                          unsigned threads, long repeat, double *tt)
+/* One configuration traced on a ray set: an isect scene (A or B) or
+ * Embree's, its hit records and its seconds per timed pass. */
+typedef struct pass_target {
+    const isect_scene *scene; /* NULL: emb */
+    tool_embree *emb;
+    tool_hit16 *hits;
+    double *secs; /* repeat entries */
+} pass_target;
+
+/* The timed passes of n configurations on one ray set, alternated pass by
+ * pass after one untimed warm-up pass of each: the machine's drift (another
+ * tenant, the clock) then falls on all of them alike. */
+static void alternate_passes(pass_target *t, int n, const ray_set *s, unsigned threads, long repeat)
 {
-    for (long r = -1; r < repeat; r++) { /* r = -1: the untimed warm-up */
-        double t = embree ? tool_embree_pass(scene, s->rays, hits, s->n, s->occluded, threads)
-                          : tool_trace_pass(scene, s->rays, hits, s->n, s->occluded, threads);
-        if (r >= 0)
-            tt[r] = t;
-    }
-    return tool_median(tt, (size_t)repeat);
+    for (long r = -1; r < repeat; r++)
+        for (int i = 0; i < n; i++) {
+            const double x = t[i].emb ? tool_embree_pass(t[i].emb, s->rays, t[i].hits, s->n, s->occluded, threads)
+                                      : tool_trace_pass(t[i].scene, s->rays, t[i].hits, s->n, s->occluded, threads);
+            if (r >= 0)
+                t[i].secs[r] = x;
+        }
 }
 
-/* The median seconds of A's and of B's passes, alternated (one untimed
- * warm-up pass each first). */
-static void median_pair(const isect_scene *a, const isect_scene *b, const ray_set *s, tool_hit16 *ha,
-                        tool_hit16 *hb, unsigned threads, long repeat, double *tt, double *tb, double *ma,
-                        double *mb)
+/* The median of a's passes (seconds), in scratch. */
+static double median_secs(const double *a, long repeat, double *scratch)
 {
-    for (long r = -1; r < repeat; r++) {
-        const double x = tool_trace_pass(a, s->rays, ha, s->n, s->occluded, threads);
-        const double y = tool_trace_pass(b, s->rays, hb, s->n, s->occluded, threads);
-        if (r >= 0)
-            tt[r] = x, tb[r] = y;
-    }
-    *ma = tool_median(tt, (size_t)repeat);
-    *mb = tool_median(tb, (size_t)repeat);
+    memcpy(scratch, a, (size_t)repeat * sizeof *scratch);
+    return tool_median(scratch, (size_t)repeat);
+}
+
+/* How much faster x ran than y, the median over the rounds of y's pass time
+ * over x's pass of the same round (a ratio of neighbouring passes, which
+ * drift between rounds does not move). */
+static double median_speedup(const double *x, const double *y, long repeat, double *scratch)
+{
+    for (long r = 0; r < repeat; r++)
+        scratch[r] = y[r] / x[r];
+    return tool_median(scratch, (size_t)repeat);
 }
 
 /* Commit a scene of the mesh's triangles with `threads` threads and
@@ -237,7 +253,7 @@ static int bench_scene(const char *path, const bench_opts *o)
     tool_mesh mesh = {0};
     isect_ray *primary = NULL, *shadow = NULL, *diffuse = NULL;
     tool_hit16 *phits = NULL, *hits = NULL, *ehits = NULL, *bhits = NULL, *ref[3] = {NULL, NULL, NULL};
-    double *tt = malloc(2 * (size_t)o->repeat * sizeof *tt);
+    double *tt = malloc(4 * (size_t)o->repeat * sizeof *tt); /* A, B, Embree, scratch */
     double *bt = malloc(2 * (size_t)o->build_repeat * sizeof *bt);
     isect_scene *scene = NULL, *scene_b = NULL;
 
@@ -399,29 +415,37 @@ static int bench_scene(const char *path, const bench_opts *o)
             const ray_set *s = &sets[k];
             if (s->n == 0)
                 continue;
-            double ti_s, tb_s = 0;
+            /* A, then B, then Embree, pass by pass */
+            pass_target tg[3];
+            int ntg = 0;
+            double *scratch = tt + 3 * o->repeat;
+            tg[ntg] = (pass_target){scene, NULL, hits, tt + ntg * o->repeat}, ntg++;
+            const int ib = scene_b ? ntg : -1;
+            if (scene_b)
+                tg[ntg] = (pass_target){scene_b, NULL, bhits, tt + ntg * o->repeat}, ntg++;
+            const int ie = emb ? ntg : -1;
+            if (emb)
+                tg[ntg] = (pass_target){NULL, emb, ehits, tt + ntg * o->repeat}, ntg++;
+            alternate_passes(tg, ntg, s, T, o->repeat);
             size_t b_differ = 0;
-            if (scene_b) {
-                median_pair(scene, scene_b, s, hits, bhits, T, o->repeat, tt, tt + o->repeat, &ti_s, &tb_s);
+            if (scene_b)
                 for (size_t i = 0; i < s->n; i++)
                     b_differ += memcmp(&hits[i], &bhits[i], sizeof hits[i]) != 0;
-            } else {
-                ti_s = median_pass(false, scene, s, hits, T, o->repeat, tt);
-            }
-            const double mi = s->n / ti_s * 1e-6, mb = scene_b ? s->n / tb_s * 1e-6 : 0;
+            const double mi = s->n / median_secs(tg[0].secs, o->repeat, scratch) * 1e-6;
+            const double mb = scene_b ? s->n / median_secs(tg[ib].secs, o->repeat, scratch) * 1e-6 : 0;
+            const double b_over_a = scene_b ? median_speedup(tg[ib].secs, tg[0].secs, o->repeat, scratch) : 0;
             printf("%-8u %-7s %9zu %10.2f %7.1f %12.3f", T, s->name, s->n, build_ms, bpt, mi);
             double me = 0, ratio = 0;
             cmp_stats cs = {0};
             if (emb) {
-                const double te = median_pass(true, emb, s, ehits, T, o->repeat, tt);
-                me = s->n / te * 1e-6;
-                ratio = mi / me;
+                me = s->n / median_secs(tg[ie].secs, o->repeat, scratch) * 1e-6;
+                ratio = median_speedup(tg[0].secs, tg[ie].secs, o->repeat, scratch);
                 cs = compare_hits(ehits, hits, s->n);
                 printf(" %10.2f %12.3f %7.3f %10.2e", emb_build_ms, me, ratio,
                        (double)cs.disagree / (double)s->n);
             }
             if (scene_b)
-                printf(" %10.2f %7.1f %12.3f %7.3f %8zu", b_build_ms, b_bpt, mb, mb / mi, b_differ);
+                printf(" %10.2f %7.1f %12.3f %7.3f %8zu", b_build_ms, b_bpt, mb, b_over_a, b_differ);
             printf("\n");
             cmp_stats rs = {0};
             if (s->ref) {
@@ -442,7 +466,7 @@ static int bench_scene(const char *path, const bench_opts *o)
                        cs.t_out);
             if (scene_b)
                 printf(" b_build_ms=%.3f b_bytes_per_tri=%.2f b_mrays_per_s=%.4f b_over_a=%.4f b_differ=%zu",
-                       b_build_ms, b_bpt, mb, mb / mi, b_differ);
+                       b_build_ms, b_bpt, mb, b_over_a, b_differ);
             printf("\n");
             if (o->csv) {
                 fprintf(o->csv, "%s,%zu,%s,%u,%zu,%.3f,%.2f,%.4f,", name, mesh.triangle_count,
@@ -453,7 +477,7 @@ static int bench_scene(const char *path, const bench_opts *o)
                 else
                     fprintf(o->csv, ",,,");
                 if (o->with_b)
-                    fprintf(o->csv, ",%.3f,%.2f,%.4f,%.4f,%zu", b_build_ms, b_bpt, mb, mb / mi, b_differ);
+                    fprintf(o->csv, ",%.3f,%.2f,%.4f,%.4f,%zu", b_build_ms, b_bpt, mb, b_over_a, b_differ);
                 fprintf(o->csv, "\n");
             }
         }
