@@ -8,7 +8,11 @@
  * triangles give exactly the same edge-function value (with opposite sign) in
  * both, so a ray through a shared edge or vertex can never slip between them.
  * When an edge function is exactly 0 it is recomputed in double (products of
- * floats are exact there), as the paper prescribes.
+ * floats are exact there), as the paper prescribes.  When a float step
+ * overflows (an edge function, det or T infinite or NaN: coordinates
+ * relative to the origin beyond about 1e12, since T is cubic in them, or a
+ * direction so short that 1/d[kz] is huge), the whole test is redone in
+ * double (watertight_double); in float the ray missed such triangles.
  *
  * Every traversal kernel (scalar and SIMD) must perform these float
  * operations in this order, without FMA contraction (the build uses
@@ -54,6 +58,44 @@ bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *p)
     return true;
 }
 
+/*
+ * The test in double, for the triangles whose float test overflowed: the
+ * same steps from the float corners and origin, with the float shear Sx, Sy
+ * (so the edge functions are those of the float test, exactly computed)
+ * and 1/d[kz] in double (finite where the float one overflows).  Double
+ * does not overflow here: |coordinates| <= 2 FLT_MAX, |1/d| <= 2^149.
+ */
+static bool watertight_double(const isect_ray_prep *r, const float a[3], const float b[3], const float c[3],
+                              float tmin, float tmax, float *t_out, float *u_out, float *v_out)
+{
+    const float *o = r->ray.org;
+    const int kx = r->kx, ky = r->ky, kz = r->kz;
+    double A[3], B[3], C[3];
+    for (int i = 0; i < 3; i++) {
+        A[i] = (double)a[i] - (double)o[i];
+        B[i] = (double)b[i] - (double)o[i];
+        C[i] = (double)c[i] - (double)o[i];
+    }
+    const double Sx = r->Sx, Sy = r->Sy, Sz = 1.0 / (double)r->ray.dir[kz];
+    const double Ax = A[kx] - Sx * A[kz], Ay = A[ky] - Sy * A[kz];
+    const double Bx = B[kx] - Sx * B[kz], By = B[ky] - Sy * B[kz];
+    const double Cx = C[kx] - Sx * C[kz], Cy = C[ky] - Sy * C[kz];
+    const double U = Cx * By - Cy * Bx, V = Ax * Cy - Ay * Cx, W = Bx * Ay - By * Ax;
+    if ((U < 0.0 || V < 0.0 || W < 0.0) && (U > 0.0 || V > 0.0 || W > 0.0))
+        return false;
+    const double det = U + V + W;
+    if (!(det != 0.0) || !isfinite(det))
+        return false; /* degenerate, or NaN corners */
+    const double T = U * (Sz * A[kz]) + V * (Sz * B[kz]) + W * (Sz * C[kz]);
+    const float t = (float)(T / det); /* beyond FLT_MAX: inf, which tmax (finite) rejects */
+    if (!(t >= tmin && t <= tmax))
+        return false;
+    *t_out = t;
+    *u_out = (float)(V / det);
+    *v_out = (float)(W / det);
+    return true;
+}
+
 bool isect__triangle_watertight(const isect_ray_prep *r, const float a[3], const float b[3],
                                 const float c[3], float tmin, float tmax, float *t_out,
                                 float *u_out, float *v_out)
@@ -72,6 +114,8 @@ bool isect__triangle_watertight(const isect_ray_prep *r, const float a[3], const
     float U = Cx * By - Cy * Bx;
     float V = Ax * Cy - Ay * Cx;
     float W = Bx * Ay - By * Ax;
+    if (!isfinite(U) || !isfinite(V) || !isfinite(W))
+        return watertight_double(r, a, b, c, tmin, tmax, t_out, u_out, v_out);
     if (U == 0.0f || V == 0.0f || W == 0.0f) {
         U = (float)((double)Cx * (double)By - (double)Cy * (double)Bx);
         V = (float)((double)Ax * (double)Cy - (double)Ay * (double)Cx);
@@ -85,6 +129,8 @@ bool isect__triangle_watertight(const isect_ray_prep *r, const float a[3], const
         return false; /* degenerate in the ray's view (zero area, edge-on) */
     const float Az = r->Sz * A[kz], Bz = r->Sz * B[kz], Cz = r->Sz * C[kz];
     const float T = U * Az + V * Bz + W * Cz;
+    if (!isfinite(T) || !isfinite(det))
+        return watertight_double(r, a, b, c, tmin, tmax, t_out, u_out, v_out);
     const float rcp = 1.0f / det;
     const float t = T * rcp;
     if (!(t >= tmin && t <= tmax))

@@ -65,6 +65,11 @@ typedef struct isect_wide_bvh {
     uint32_t root_aux;
     float root_lo[3], root_hi[3];
     float max_abs;       /* largest |coordinate| of the root box */
+    float tri_max_abs;   /* largest |coordinate| of a triangle corner in the blocks */
+    /* a ray with every |org| <= ISECT_LEAF_SAFE_ORIGIN and |Sz| <= this
+     * cannot overflow the float leaf test (wide_simd.inc) */
+    float leaf_sz_limit;
+
     size_t max_depth;
 } isect_wide_bvh;
 
@@ -118,6 +123,9 @@ extern const isect_wide_kernel isect__wide_kernel_avx512;
 const isect_wide_kernel *isect__wide_select_kernel(void);
 /* Every kernel this CPU can run, for the tests (NULL-terminated). */
 const isect_wide_kernel *const *isect__wide_kernels_available(void);
+
+/* See isect_wide_bvh.leaf_sz_limit. */
+#define ISECT_LEAF_SAFE_ORIGIN 1e10f
 
 /* Conservative slab test margins (Ize, "Robust BVH Ray Traversal", JCGT
  * 2013): each slab distance (b - o) * (1/d) carries at most three roundings,

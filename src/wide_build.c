@@ -139,6 +139,7 @@ typedef struct collapse {
     int max_depth;
     bool too_deep;
     bool too_big_leaf; /* a leaf of more than LEAF_PRIMS_MAX primitives */
+    float tri_max_abs; /* largest |coordinate| of the triangle corners this context wrote */
 } collapse;
 
 /* A subtree collapsed on its own (possibly on another thread) into its own
@@ -153,6 +154,7 @@ typedef struct wtask {
     uint32_t ref, aux;
     int max_depth;
     bool too_deep, too_big_leaf;
+    float tri_max_abs;
 } wtask;
 
 /* Half the surface area of a box, in double on coordinates clamped to
@@ -491,11 +493,15 @@ static void fill_lane(collapse *c, isect_block8 *b, int l, const isect_leaf_id *
     if (g->kind != ISECT_GEOM_TRIANGLES)
         return;
     const uint32_t *ix = isect__triangle(g, p->prim_id);
+    float m = c->tri_max_abs;
     for (int k = 0; k < 3; k++) {
         const float *v = isect__vertex(g, ix[k]);
-        for (int a = 0; a < 3; a++)
+        for (int a = 0; a < 3; a++) {
             b->v[k][a][l] = v[a];
+            m = fabsf(v[a]) > m ? fabsf(v[a]) : m;
+        }
     }
+    c->tri_max_abs = m;
 }
 
 /* Emit the leaf for a subtree: its triangle blocks, then its generic
@@ -741,6 +747,7 @@ static collapse task_context(const collapse *c, const wtask *t)
     x.block_base = t->block_base;
     x.max_depth = 0;
     x.too_deep = x.too_big_leaf = false;
+    x.tri_max_abs = 0.0f;
     return x;
 }
 
@@ -774,6 +781,7 @@ static void collapse_range(void *p, size_t begin, size_t end)
             t->max_depth = x.max_depth;
             t->too_deep = x.too_deep;
             t->too_big_leaf = x.too_big_leaf;
+            t->tri_max_abs = x.tri_max_abs;
         }
     }
 }
@@ -917,6 +925,15 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
         c.max_depth = t->max_depth > c.max_depth ? t->max_depth : c.max_depth;
         c.too_deep |= t->too_deep;
         c.too_big_leaf |= t->too_big_leaf;
+        c.tri_max_abs = t->tri_max_abs > c.tri_max_abs ? t->tri_max_abs : c.tri_max_abs;
+    }
+    w->tri_max_abs = c.tri_max_abs;
+    {
+        /* the bound of wide_simd.inc's leaf_test_may_overflow for every ray
+         * whose origin is within ISECT_LEAF_SAFE_ORIGIN: 48 |Sz| M^3 <=
+         * FLT_MAX / 2 with M <= 1.5e12 */
+        const double m = (double)c.tri_max_abs + (double)ISECT_LEAF_SAFE_ORIGIN;
+        w->leaf_sz_limit = m <= 1.5e12 ? (float)fmin(0.5 * FLT_MAX / (48.0 * m * m * m), FLT_MAX) : 0.0f;
     }
     bin_bounds(&c, v->root, w->root_lo, w->root_hi);
     w->max_abs = 0.0f;

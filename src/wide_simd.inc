@@ -23,6 +23,7 @@ typedef struct simd_ray {
     /* the fast box test (see node_test_fast): t = b * inv' - oi' */
     __m256 inv_near[3], oi_near[3], inv_far[3], oi_far[3];
     bool fast;
+    bool check_overflow; /* the quick test of leaf_test_may_overflow failed */
     /* leaf test, in the ray's permuted axes */
     __m256 okx, oky, okz, Sx, Sy, Sz;
     /* byte offsets of the kx, ky, kz coordinate rows within a block corner:
@@ -87,6 +88,9 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
                                                   _mm_cmplt_ps(_mm_and_ps(o, abs_mask), big)));
     const int neg = _mm_movemask_ps(inv); /* signbit(inv) per axis */
     q->fast = r->ray.tmin >= 0.0f && w->max_abs < 1e18f && (finite & 7) == 7;
+    /* the quick form of leaf_test_may_overflow's bound (wide.h) */
+    const int near = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(o, abs_mask), _mm_set1_ps(ISECT_LEAF_SAFE_ORIGIN)));
+    q->check_overflow = (near & 7) != 7 || !(fabsf(r->Sz) <= w->leaf_sz_limit);
     for (int a = 0; a < 3; a++) {
         /* arithmetic, not a choice: gcc made a branch of the choice for
          * x, mispredicted on incoherent rays */
@@ -413,6 +417,32 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
     return true;
 }
 
+/*
+ * Whether this ray's float leaf test could overflow on some triangle of the
+ * tree: isect__triangle_watertight then redoes the test in double, which
+ * the SIMD leaf test does not, so such rays take the scalar kernel, which
+ * gives the scan's answers.  With every corner's coordinates relative to
+ * the origin at most M (the tree's largest triangle coordinate plus the
+ * origin's), |sheared x, y| <= 2M (|Sx|, |Sy| <= 1), the edge functions are
+ * at most 8M^2, det 24M^2 and T 24|Sz|M^3, each up to a few roundings.  The
+ * test asks for 48|Sz|M^3 <= FLT_MAX / 2 with M <= 1.5e12 (so that M^3 and
+ * 48 M^2 are far inside the float range): a factor 4 over the bound, for
+ * those roundings and for the roundings of the test itself.  Rays that fail
+ * it have an origin or triangles beyond about 1e12, or a direction whose
+ * largest component is very short for the scene's size.  simd_ray_init
+ * first tries a quicker sufficient form (origin within
+ * ISECT_LEAF_SAFE_ORIGIN, |Sz| within the tree's leaf_sz_limit).
+ */
+static inline bool leaf_test_may_overflow(const isect_ray_prep *r, const isect_wide_bvh *w)
+{
+    if (w->tri_max_abs == 0.0f)
+        return false; /* no triangles (a valid one has a nonzero coordinate) */
+    const float *o = r->ray.org;
+    const float x = fabsf(o[0]), y = fabsf(o[1]), z = fabsf(o[2]); /* finite (isect__prepare_ray) */
+    const float xy = x > y ? x : y, m = w->tri_max_abs + (xy > z ? xy : z);
+    return !(m <= 1.5e12f && 48.0f * fabsf(r->Sz) * (m * m * m) <= 0.5f * FLT_MAX);
+}
+
 static bool simd_intersect(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
                            isect_hit *best)
 {
@@ -420,6 +450,8 @@ static bool simd_intersect(const isect_scene *s, const isect_wide_bvh *w, const 
         return false;
     simd_ray q;
     simd_ray_init(r, w, &q);
+    if (__builtin_expect(q.check_overflow, 0) && leaf_test_may_overflow(r, w))
+        return isect__wide_kernel_scalar.intersect(s, w, r, best);
     return q.fast ? intersect_impl(s, w, r, q, best, true) : intersect_impl(s, w, r, q, best, false);
 }
 
@@ -474,6 +506,8 @@ static bool simd_occluded(const isect_scene *s, const isect_wide_bvh *w, const i
         return false;
     simd_ray q;
     simd_ray_init(r, w, &q);
+    if (__builtin_expect(q.check_overflow, 0) && leaf_test_may_overflow(r, w))
+        return isect__wide_kernel_scalar.occluded(s, w, r);
     return q.fast ? occluded_impl(s, w, r, q, true) : occluded_impl(s, w, r, q, false);
 }
 

@@ -73,6 +73,10 @@ static isect_status check_leaf(const isect_scene *s, const isect_wide_bvh *w, ui
                         float x = b->v[c][a][l], y = isect__vertex(g, ix[c])[a];
                         if (memcmp(&x, &y, sizeof x) != 0)
                             return isect__validate_fail(msg, size, "block %u lane %d: corner copy differs", first + k, l);
+                        /* the SIMD kernels' overflow guard relies on it */
+                        if (!(fabsf(x) <= s->wide->tri_max_abs))
+                            return isect__validate_fail(msg, size, "block %u lane %d: a corner beyond tri_max_abs %g",
+                                                        first + k, l, (double)s->wide->tri_max_abs);
                     }
             }
         }

@@ -10,7 +10,9 @@
  * in a triangle's plane, subnormal direction components, negative tmin;
  * spheres reaching past FLT_MAX; user boxes reaching to infinity, where a
  * plane minus the ray origin exceeds FLT_MAX; user hits at t = -0 from just
- * outside a box face; rays with only denormal direction components.
+ * outside a box face; rays with only denormal direction components;
+ * triangles far from the ray origins and very short directions, where the
+ * float triangle test overflows.
  */
 #define _POSIX_C_SOURCE 200809L
 #include "test_bvh_common.h"
@@ -679,6 +681,64 @@ static void test_denormal_directions(tu_rng *rng)
     ts_free(&t);
 }
 
+/* Triangle soups whose coordinates (relative to the ray origins) reach
+ * 2^44 (1.8e13) to 2^123 (1e37), and rays with directions shortened by
+ * 2^-100 and 2^-123: the float watertight test's T or edge functions
+ * overflow there, and the scan, the binary BVH and every kernel missed
+ * every triangle.  The scalar test now redoes such a test in double, and
+ * the SIMD kernels hand such rays to the scalar kernel.  Each case is a
+ * unit-scale soup and rays scaled by a power of two, which is exact in
+ * float: the far scene must be hit about as often as its unit-scale twin
+ * (the double test may round differently at edges), and every path must
+ * return the scan's answers. */
+static void test_far_triangles(tu_rng *rng)
+{
+    const int coord_exp[] = {44, 66, 100, 123, 0, 0};
+    const int dir_exp[] = {0, 0, 0, 0, -100, -123};
+    static const isect_build_quality qs[] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_FAST};
+    for (int ci = 0; ci < 6; ci++) {
+        tscene t = {0};
+        ts_soup(&t, rng, tu_scaled(3000), 0, 1.0f);
+        isect_build_options so = scan_opts();
+        isect_scene *unit = ts_build(&t, &so);
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(unit, &st));
+        size_t n = 1500;
+        isect_ray *rays = malloc(2 * n * sizeof *rays);
+        gen_random_rays(rng, &st, rays, n);
+        gen_camera_rays(rng, &st, rays + n, n);
+        answers au = answers_of(unit, rays, 2 * n);
+        isect_scene_release(unit);
+        /* the same scene and rays, scaled */
+        for (size_t i = 0; i < 3 * t.tcount[0]; i++)
+            for (int k = 0; k < 3; k++)
+                t.verts[0][3 * i + k] = ldexpf(t.verts[0][3 * i + k], coord_exp[ci]);
+        for (size_t i = 0; i < 2 * n; i++) {
+            for (int k = 0; k < 3; k++) {
+                rays[i].org[k] = ldexpf(rays[i].org[k], coord_exp[ci]);
+                rays[i].dir[k] = ldexpf(rays[i].dir[k], dir_exp[ci]);
+            }
+            rays[i].tmin = ldexpf(rays[i].tmin, coord_exp[ci] - dir_exp[ci]);
+            rays[i].tmax = ldexpf(rays[i].tmax, coord_exp[ci] - dir_exp[ci]);
+        }
+        isect_scene *ref = ts_build(&t, &so);
+        answers a = answers_of(ref, rays, 2 * n);
+        isect_scene_release(ref);
+        char name[64];
+        snprintf(name, sizeof name, "far triangles, coordinates x 2^%d, directions x 2^%d", coord_exp[ci],
+                 dir_exp[ci]);
+        const size_t hu = answers_hits(&au), hf = answers_hits(&a);
+        CHECK_MSG(hu > n / 10 && hf + hu / 100 >= hu && hf <= hu + hu / 100,
+                  "%s: %zu hits, %zu at unit scale, of %zu rays", name, hf, hu, 2 * n);
+        compare_all(&t, rays, 2 * n, name); /* binary traversal, default kernel */
+        diff_every_kernel(&t, &a, rays, qs, 2, name);
+        answers_free(&a);
+        answers_free(&au);
+        free(rays);
+        ts_free(&t);
+    }
+}
+
 int main(void)
 {
     tu_rng rng;
@@ -698,5 +758,6 @@ int main(void)
     test_boxes_past_float_limit(&rng);
     test_minus_zero_hits(&rng);
     test_denormal_directions(&rng);
+    test_far_triangles(&rng);
     return tu_finish("test_bvh_degenerate");
 }

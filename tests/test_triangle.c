@@ -534,6 +534,74 @@ static void test_quad_edge(isect_accel accel)
     isect_scene_release(s);
 }
 
+/* Triangles far from the origin (coordinates relative to it from 1e11 to
+ * 3e37) and rays with very short directions (|d| down to 1e-38), where the
+ * float test's T (cubic in the coordinates, times 1/d) or its edge
+ * functions overflow: the float test missed every such triangle (from about
+ * 7e12 on, and at t = 2e38 with |d| = 1e-38) and now redoes the test in
+ * double.  Rays aimed well inside (barycentrics in [0.1, 0.8]) must hit,
+ * with t within 1e-5 of the Cramer test's (double); rays aimed well
+ * outside must miss. */
+static void test_overflowing_float_steps(void)
+{
+    tu_rng rng;
+    tu_seed(&rng, 77, 3);
+    const float scales[] = {1e11f, 1e13f, 1e16f, 3e19f, 1e25f, 1e30f, 1e35f, 3e37f};
+    const float dir_lens[] = {1.0f, 1e-20f, 1e-30f, 1e-36f, 1e-38f};
+    long inside = 0, outside = 0;
+    for (int si = 0; si < 8; si++)
+        for (int di = 0; di < 5; di++)
+            for (int it = 0; it < 400; it++) {
+                /* short directions at small scales, so that t = distance / |d| stays
+                 * below FLT_MAX (t about 2e-3 / |d|) */
+                const float scale = di == 0 ? scales[si] : 1e-3f * (float)(si + 1);
+                float a[3], b[3], c[3], o[3], dir[3];
+                for (int k = 0; k < 3; k++) {
+                    a[k] = scale * tu_range(&rng, -1, 1);
+                    b[k] = scale * tu_range(&rng, -1, 1);
+                    c[k] = scale * tu_range(&rng, -1, 1);
+                }
+                const bool in = it % 2 == 0;
+                const float bu = in ? tu_range(&rng, 0.1f, 0.45f) : tu_range(&rng, 1.3f, 2.0f);
+                const float bv = in ? tu_range(&rng, 0.1f, 0.35f) : tu_range(&rng, -1.0f, -0.3f);
+                float target[3];
+                tu_unit_vector(&rng, o);
+                for (int k = 0; k < 3; k++) {
+                    target[k] = a[k] + bu * (b[k] - a[k]) + bv * (c[k] - a[k]);
+                    o[k] = target[k] + scale * 2.0f * o[k];
+                    dir[k] = (target[k] - o[k]) / (2.0f * scale) * dir_lens[di];
+                }
+                isect_ray r = mkray(o[0], o[1], o[2], dir[0], dir[1], dir[2], 0, INFINITY);
+                double cosv, q;
+                conditioning(&r, a, b, c, &cosv, &q);
+                if (!(cosv >= 0.2 && q >= 0.2))
+                    continue; /* the float rounding of o and target can move a sliver's hit */
+                isect_ray_prep p;
+                CHECK(isect__prepare_ray(&r, &p));
+                float tw = 0, uw = 0, vw = 0, tc = 0, uc = 0, vc = 0;
+                /* the prepared interval, as the library passes it (tmax clamped to FLT_MAX) */
+                const bool w = isect__triangle_watertight(&p, a, b, c, p.ray.tmin, p.ray.tmax, &tw, &uw, &vw);
+                const bool cr = isect__triangle_cramer(&r, a, b, c, p.ray.tmin, p.ray.tmax, &tc, &uc, &vc);
+                if (in) {
+                    inside++;
+                    CHECK_MSG(w && cr, "scale %g, |d| %g: watertight %d, cramer %d (aimed inside)",
+                              (double)scale, (double)dir_lens[di], (int)w, (int)cr);
+                    if (w && cr)
+                        CHECK_MSG(fabs((double)tw - tc) <= 1e-5 * fabs(tc) && fabs(uw - uc) <= 1e-5 &&
+                                      fabs(vw - vc) <= 1e-5,
+                                  "scale %g, |d| %g: t %g against %g, u %g / %g, v %g / %g", (double)scale,
+                                  (double)dir_lens[di], (double)tw, (double)tc, (double)uw, (double)uc,
+                                  (double)vw, (double)vc);
+                } else {
+                    outside++;
+                    CHECK_MSG(!w, "scale %g, |d| %g: a hit at t = %g aimed outside", (double)scale,
+                              (double)dir_lens[di], (double)tw);
+                }
+            }
+    printf("overflowing float steps: %ld rays aimed inside, %ld outside\n", inside, outside);
+    CHECK(inside > 2000 && outside > 2000);
+}
+
 int main(void)
 {
     for (int a = 0; a < 2; a++) {
@@ -543,5 +611,6 @@ int main(void)
         test_quad_edge(accels[a]);
     }
     test_watertight_vs_cramer();
+    test_overflowing_float_steps();
     return tu_finish("test_triangle");
 }
