@@ -368,7 +368,10 @@ void isect__triangle_complete(const float a[3], const float b[3], const float c[
     if (den == 0.0)
         return; /* the ray lies in the plane: keep the watertight t */
     double t = num / den;
-    double lo = ray->tmin, hi = ray->tmax < FLT_MAX ? ray->tmax : FLT_MAX;
+    /* the prepared interval (isect__prepare_ray): finite, so that a t
+     * refined past -FLT_MAX is not reported as -inf (fuzz_rays, with the
+     * double fallback of robustness.md fix 12 finding such hits) */
+    double lo = ray->tmin > -FLT_MAX ? ray->tmin : -FLT_MAX, hi = ray->tmax < FLT_MAX ? ray->tmax : FLT_MAX;
     if (!(t >= lo))
         t = lo;
     if (!(t <= hi))

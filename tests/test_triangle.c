@@ -8,6 +8,7 @@
  */
 #include "internal.h"
 #include "testutil.h"
+#include <float.h>
 
 static const isect_accel accels[2] = {ISECT_ACCEL_SCAN, ISECT_ACCEL_BVH};
 
@@ -600,6 +601,22 @@ static void test_overflowing_float_steps(void)
             }
     printf("overflowing float steps: %ld rays aimed inside, %ld outside\n", inside, outside);
     CHECK(inside > 2000 && outside > 2000);
+    /* fuzz_rays: a ray almost parallel to a 1e30 triangle's plane, whose
+     * double test finds a hit (its t mostly rounding, as any test's is
+     * there) and whose t refined from the plane is -3.8e44; the refined t
+     * is clamped to the finite interval, [-FLT_MAX, tmax], not -inf */
+    const float v[9] = {-1e30f, -1e30f, 50, 1e30f, -1e30f, 50, 0, 1e30f, 50};
+    const uint32_t ix[3] = {0, 1, 2};
+    const isect_ray r = {{0x1.0a3d7p-3f, -0x1.0a3d7p-3f, 1.0f}, -INFINITY,
+                         {0x1.e0b7fep-126f, -0x1.08p-143f, -0x1.fcp-143f}, -0x1.f8p-144f};
+    for (int a = 0; a < 2; a++) {
+        isect_scene *sc = mesh_scene(v, 3, ix, 1, accels[a]);
+        isect_hit h;
+        CHECK_OK(isect_intersect1(sc, &r, &h));
+        CHECK_MSG(h.geom_id == ISECT_INVALID_ID || (isfinite(h.t) && h.t >= -FLT_MAX && h.t <= r.tmax),
+                  "a hit at t = %g", (double)h.t);
+        isect_scene_release(sc);
+    }
 }
 
 int main(void)
