@@ -27,12 +27,20 @@ static double now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* scan + BVH (default and a second variant), validator, compare */
-static void compare_all(const tscene *t, const isect_ray *rays, size_t n, const char *name)
+/* The scan's answers to rays on t. */
+static answers scan_answers(const tscene *t, const isect_ray *rays, size_t n)
 {
     isect_build_options so = scan_opts();
     isect_scene *ref = ts_build(t, &so);
     answers a = answers_of(ref, rays, n);
+    isect_scene_release(ref);
+    return a;
+}
+
+/* scan + BVH (default and a second variant), validator, compare */
+static void compare_all(const tscene *t, const isect_ray *rays, size_t n, const char *name)
+{
+    answers a = scan_answers(t, rays, n);
     const isect_build_options opts[3] = {bvh_opts(ISECT_BUILD_DEFAULT, 0, 0), bvh_opts(ISECT_BUILD_FAST, 1, 1),
                                          bvh_opts(ISECT_BUILD_HIGH, 7, 2)};
     for (int i = 0; i < 4; i++) {
@@ -47,7 +55,6 @@ static void compare_all(const tscene *t, const isect_ray *rays, size_t n, const 
         isect_scene_release(s);
     }
     answers_free(&a);
-    isect_scene_release(ref);
 }
 
 static void random_and_camera(tu_rng *rng, const tscene *t, size_t n, const char *name)
@@ -478,13 +485,10 @@ static void test_spheres_at_float_limit(tu_rng *rng)
         r->tmax = INFINITY;
     }
     compare_all(&t, rays, nr, "spheres at the float limit");
-    isect_build_options so = scan_opts();
-    isect_scene *ref = ts_build(&t, &so);
-    answers a = answers_of(ref, rays, nr);
+    answers a = scan_answers(&t, rays, nr);
     CHECK(a.hits[0].geom_id == 0 && a.hits[0].prim_id == 0); /* the fuzzer's ray hits its sphere */
     CHECK(answers_hits(&a) > nr / 10);
     answers_free(&a);
-    isect_scene_release(ref);
     free(rays);
     ts_free(&t);
 }
@@ -552,12 +556,9 @@ static void test_boxes_past_float_limit(tu_rng *rng)
         r->tmax = INFINITY;
     }
     compare_all(&t, rays, nr, "boxes past the float limit"); /* binary traversal, default kernel */
-    isect_build_options so = scan_opts();
-    isect_scene *ref = ts_build(&t, &so);
-    answers a = answers_of(ref, rays, nr);
+    answers a = scan_answers(&t, rays, nr);
     CHECK(a.hits[0].prim_id == 0); /* the fuzzer's ray hits its box */
     CHECK(answers_hits(&a) > nr / 20);
-    isect_scene_release(ref);
     static const isect_build_quality default_only[] = {ISECT_BUILD_DEFAULT};
     diff_every_kernel(&t, &a, rays, default_only, 1, "boxes past the float limit");
     answers_free(&a);
@@ -610,12 +611,9 @@ static void test_minus_zero_hits(tu_rng *rng)
         r->tmax = INFINITY;
     }
     compare_all(&t, rays, nr, "minus-zero hits"); /* binary traversal, default kernel */
-    isect_build_options so = scan_opts();
-    isect_scene *ref = ts_build(&t, &so);
-    answers a = answers_of(ref, rays, nr);
+    answers a = scan_answers(&t, rays, nr);
     CHECK(a.hits[0].prim_id == 0 && signbit(a.hits[0].t)); /* the fuzzer's ray: its box at t = -0 */
     CHECK(answers_hits(&a) > nr / 4);
-    isect_scene_release(ref);
     static const isect_build_quality default_only[] = {ISECT_BUILD_DEFAULT};
     diff_every_kernel(&t, &a, rays, default_only, 1, "minus-zero hits");
     answers_free(&a);
@@ -667,13 +665,10 @@ static void test_denormal_directions(tu_rng *rng)
         r->tmax = INFINITY;
     }
     compare_all(&t, rays, nr, "denormal directions"); /* binary traversal, default kernel */
-    isect_build_options so = scan_opts();
-    isect_scene *ref = ts_build(&t, &so);
-    answers a = answers_of(ref, rays, nr);
+    answers a = scan_answers(&t, rays, nr);
     CHECK_MSG(a.hits[0].geom_id != ISECT_INVALID_ID && a.occ[0], "the fuzzer's ray: geom %u prim %u, occluded %d",
               a.hits[0].geom_id, a.hits[0].prim_id, (int)a.occ[0]);
     CHECK(answers_hits(&a) > nr / 20);
-    isect_scene_release(ref);
     static const isect_build_quality qs[] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_HIGH};
     diff_every_kernel(&t, &a, rays, qs, 2, "denormal directions");
     answers_free(&a);
@@ -721,9 +716,7 @@ static void test_far_triangles(tu_rng *rng)
             rays[i].tmin = ldexpf(rays[i].tmin, coord_exp[ci] - dir_exp[ci]);
             rays[i].tmax = ldexpf(rays[i].tmax, coord_exp[ci] - dir_exp[ci]);
         }
-        isect_scene *ref = ts_build(&t, &so);
-        answers a = answers_of(ref, rays, 2 * n);
-        isect_scene_release(ref);
+        answers a = scan_answers(&t, rays, 2 * n);
         char name[64];
         snprintf(name, sizeof name, "far triangles, coordinates x 2^%d, directions x 2^%d", coord_exp[ci],
                  dir_exp[ci]);
