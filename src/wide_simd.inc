@@ -79,9 +79,6 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
         _mm_mul_ps(inv, up),                       /* inv * (1 + k) */
         _mm_sub_ps(_mm_mul_ps(oi, up), slack),     /* oi * (1 + k) - slack */
     };
-    /* the exact test's 1/dir in double: finite for a denormal dir, whose
-     * float reciprocal overflows (lane 3 of d is 1) */
-    const __m256d inv_d = _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_cvtps_pd(d));
     const __m128 big = _mm_set1_ps(1e18f), normal = _mm_set1_ps(FLT_MIN);
     const __m128 inv_abs = _mm_and_ps(inv, abs_mask);
     const int finite = _mm_movemask_ps(_mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)),
@@ -103,9 +100,15 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
         q->inv_far[a] = lane(c[3], a);
         q->oi_far[a] = lane(c[4], a);
     }
-    q->inv_d[0] = _mm256_permute4x64_pd(inv_d, 0x00);
-    q->inv_d[1] = _mm256_permute4x64_pd(inv_d, 0x55);
-    q->inv_d[2] = _mm256_permute4x64_pd(inv_d, 0xAA);
+    if (!q->fast) {
+        /* the exact test's 1/dir in double (the fast test's rays need not
+         * pay for the division): finite for a denormal dir, whose float
+         * reciprocal overflows (lane 3 of d is 1) */
+        const __m256d inv_d = _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_cvtps_pd(d));
+        q->inv_d[0] = _mm256_permute4x64_pd(inv_d, 0x00);
+        q->inv_d[1] = _mm256_permute4x64_pd(inv_d, 0x55);
+        q->inv_d[2] = _mm256_permute4x64_pd(inv_d, 0xAA);
+    }
     q->offx = 32L * r->kx;
     q->offy = 32L * r->ky;
     q->offz = 32L * r->kz;
