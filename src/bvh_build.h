@@ -6,6 +6,8 @@
  *                 splits; Wald 2007)
  *   bvh_sbvh.c    binned SAH with spatial splits (HIGH; Stich et al. 2009)
  *   bvh_morton.c  Morton-code LBVH (FAST quality)
+ * with bvh_clip.c (the conservative clipping both spatial-split builders
+ * use) and bvh_v4.h (the binned builders' 4-lane vectors).
  * bvh_build.c holds the entry point that checks the options and picks one,
  * bvh_validate.c the validator.
  */
@@ -70,6 +72,20 @@ static inline double box_area(const bbox *b)
     return 2.0 * (d[0] * d[1] + d[1] * d[2] + d[2] * d[0]);
 }
 
+
+/* the surface area of the intersection of boxes a and b (0 when they do
+ * not overlap) */
+static inline double overlap_area(const bbox *a, const bbox *b)
+{
+    bbox i;
+    for (int k = 0; k < 3; k++) {
+        i.lo[k] = a->lo[k] > b->lo[k] ? a->lo[k] : b->lo[k];
+        i.hi[k] = a->hi[k] < b->hi[k] ? a->hi[k] : b->hi[k];
+        if (!(i.lo[k] <= i.hi[k]))
+            return 0.0;
+    }
+    return box_area(&i);
+}
 
 /* The axis of a box's largest extent (the first on ties), or -1 when it has
  * none (a point or an empty box). */
@@ -149,6 +165,14 @@ isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_
 size_t isect__bvh_sah_subtree(isect_prim_ref *refs, size_t n, const bbox *nb, const bbox *cb, unsigned max_leaf,
                               unsigned level, isect_bvh_node *root, isect_bvh_node *nodes, size_t node_base,
                               uint32_t ref_base);
+/* Spatial splits (bvh_clip.c): the corners of triangle reference r, in
+ * double; and the box of triangle v clipped to the slab lo_s <= x_axis <=
+ * hi_s (either end may be infinite), padded, rounded outward to float and
+ * intersected with `within` (the reference's box), false when empty.  The
+ * box is conservative: see bvh_clip.c. */
+void isect__ref_corners(const isect_scene *s, const isect_prim_ref *r, double v[3][3]);
+bool isect__clip_box(const double v[3][3], int axis, double lo_s, double hi_s, const bbox *within, bbox *out);
+
 isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
                                      size_t count, unsigned threads, bool leaf_copies);
 

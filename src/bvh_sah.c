@@ -30,7 +30,7 @@
  *
  * Quality: DEFAULT bins with 32 bins per axis, HIGH with 128.
  */
-#include "bvh_build.h"
+#include "bvh_v4.h"
 
 #include <stdlib.h>
 
@@ -49,98 +49,6 @@
 /* surface areas are computed in float when every extent of the node is at
  * most this (areas * counts stay far from FLT_MAX), otherwise in double */
 #define FLOAT_AREA_MAX 1e12f
-
-#if defined(__GNUC__)
-#define ALWAYS_INLINE inline __attribute__((always_inline))
-#else
-#define ALWAYS_INLINE inline
-#endif
-
-/* ------------------------------------------------- 4-lane float vectors */
-
-#if defined(__SSE2__)
-#include <emmintrin.h>
-
-typedef __m128 v4;
-
-/* lanes 0..2 from p[0..2], lane 3 zero (p[3] is readable: an id) */
-static inline v4 v4_load3(const float *p)
-{
-    return _mm_and_ps(_mm_loadu_ps(p), _mm_castsi128_ps(_mm_setr_epi32(-1, -1, -1, 0)));
-}
-static inline v4 v4_set1(float x) { return _mm_set1_ps(x); }
-static inline v4 v4_set3(float x, float y, float z) { return _mm_setr_ps(x, y, z, 0.0f); }
-static inline v4 v4_min(v4 a, v4 b) { return _mm_min_ps(a, b); }
-static inline v4 v4_max(v4 a, v4 b) { return _mm_max_ps(a, b); }
-static inline v4 v4_add(v4 a, v4 b) { return _mm_add_ps(a, b); }
-static inline v4 v4_sub(v4 a, v4 b) { return _mm_sub_ps(a, b); }
-static inline v4 v4_mul(v4 a, v4 b) { return _mm_mul_ps(a, b); }
-static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
-/* truncation of lanes already clamped to [0, nb - 1] */
-static inline void v4_trunc(v4 a, int32_t out[4]) { _mm_storeu_si128((__m128i *)out, _mm_cvttps_epi32(a)); }
-/* the half areas (e0 e1 + e2 e0) + e1 e2 of the four boxes of extents
- * e[0..3], one per lane (the SSE2 sweeps' four planes at a time) */
-static inline __m128 v4_half_areas4(const v4 e[4])
-{
-    __m128 x0 = e[0], x1 = e[1], x2 = e[2], x3 = e[3];
-    _MM_TRANSPOSE4_PS(x0, x1, x2, x3);
-    return _mm_add_ps(_mm_add_ps(_mm_mul_ps(x0, x1), _mm_mul_ps(x2, x0)), _mm_mul_ps(x1, x2));
-}
-#else
-typedef struct v4 {
-    float f[4];
-} v4;
-
-static inline v4 v4_load3(const float *p) { return (v4){{p[0], p[1], p[2], 0.0f}}; }
-static inline v4 v4_set1(float x) { return (v4){{x, x, x, x}}; }
-static inline v4 v4_set3(float x, float y, float z) { return (v4){{x, y, z, 0.0f}}; }
-#define V4_LANES(expr)                                                                             \
-    v4 r;                                                                                          \
-    for (int k = 0; k < 4; k++)                                                                    \
-        r.f[k] = (expr);                                                                           \
-    return r
-static inline v4 v4_min(v4 a, v4 b) { V4_LANES(a.f[k] < b.f[k] ? a.f[k] : b.f[k]); }
-static inline v4 v4_max(v4 a, v4 b) { V4_LANES(a.f[k] > b.f[k] ? a.f[k] : b.f[k]); }
-static inline v4 v4_add(v4 a, v4 b) { V4_LANES(a.f[k] + b.f[k]); }
-static inline v4 v4_sub(v4 a, v4 b) { V4_LANES(a.f[k] - b.f[k]); }
-static inline v4 v4_mul(v4 a, v4 b) { V4_LANES(a.f[k] * b.f[k]); }
-#undef V4_LANES
-static inline void v4_store(float *p, v4 a) { memcpy(p, a.f, sizeof a.f); }
-static inline void v4_trunc(v4 a, int32_t out[4])
-{
-    for (int k = 0; k < 4; k++)
-        out[k] = (int32_t)a.f[k];
-}
-/* (e0 e1 + e2 e0) + e1 e2, half the area of a box of extents e; the SSE2
- * sweeps compute it four boxes at a time, lane-wise, with the same operations */
-static inline float v4_half_area(v4 e) { return (e.f[0] * e.f[1] + e.f[2] * e.f[0]) + e.f[1] * e.f[2]; }
-#endif
-
-/* the centroid of box [lo, hi] with the operations of ref_centroid */
-static inline v4 v4_centroid(v4 lo, v4 hi)
-{
-    const v4 m = v4_set1(0.5f * FLT_MAX), nm = v4_set1(-0.5f * FLT_MAX), half = v4_set1(0.5f);
-    return v4_add(v4_mul(half, v4_min(v4_max(lo, nm), m)), v4_mul(half, v4_min(v4_max(hi, nm), m)));
-}
-
-/* the centroid as v4_centroid computes it, without the clamping to
- * +-FLT_MAX/2 (no-clamp: the node's box is within those bounds) */
-static ALWAYS_INLINE v4 centroid_of(v4 lo, v4 hi, bool clamp)
-{
-    if (clamp)
-        return v4_centroid(lo, hi);
-    const v4 half = v4_set1(0.5f);
-    return v4_add(v4_mul(half, lo), v4_mul(half, hi));
-}
-
-static inline void v4_to_box(v4 lo, v4 hi, bbox *b)
-{
-    float t[4];
-    v4_store(t, lo);
-    memcpy(b->lo, t, sizeof b->lo);
-    v4_store(t, hi);
-    memcpy(b->hi, t, sizeof b->hi);
-}
 
 /* ------------------------------------------------------------- binning */
 
@@ -176,13 +84,6 @@ static void bins_merge(binset *dst, const binset *src, unsigned nb)
             dst->hi[a][i] = v4_max(dst->hi[a][i], src->hi[a][i]);
             dst->n[a][i] += src->n[a][i];
         }
-}
-
-/* the bin coordinate of centroid c on every axis, clamped to [0, nb - 1]
- * (NaN -> 0); its truncation is the bin */
-static inline v4 bin_coord(v4 c, v4 origin, v4 scale, v4 top)
-{
-    return v4_min(v4_max(v4_mul(v4_sub(c, origin), scale), v4_set1(0.0f)), top);
 }
 
 /* the bins of one reference's centroid on each axis */
