@@ -215,7 +215,7 @@ typedef enum isect_accel {
 } isect_accel;
 
 typedef enum isect_build_quality {
-    ISECT_BUILD_DEFAULT = 0, /* binned SAH: what to use */
+    ISECT_BUILD_DEFAULT = 0, /* binned SAH, spatial splits near the root: what to use */
     ISECT_BUILD_FAST = 1,    /* coarser, quicker build for per-frame rebuilds */
     ISECT_BUILD_HIGH = 2     /* slower build, faster traversal */
 } isect_build_quality;
@@ -225,10 +225,13 @@ typedef struct isect_build_options {
     isect_build_quality quality;
     unsigned max_leaf_size; /* primitives per leaf; 0 = the default */
     unsigned threads;       /* build threads; 0 = every core */
-    /* ISECT_BUILD_HIGH only: the extra references spatial splits may add
+    /* DEFAULT and HIGH: the extra references spatial splits may add
      * (triangles cut at a split plane and referenced from both sides), as a
      * fraction of the primitive count: the tree holds at most
-     * (1 + split_budget) * primitives references.  0 = the default (0.5);
+     * (1 + split_budget) * primitives references.  HIGH tries spatial
+     * splits at every level, DEFAULT only in its top levels and only where
+     * big triangles cross the object splits (architecture; a mesh of small,
+     * even triangles gets none).  0 = the default (HIGH 0.5, DEFAULT 0.25);
      * negative = no spatial splits (the plain binned SAH tree); NaN is an
      * invalid argument; values above 3 (including +INFINITY) are taken
      * as 3, since the builder reserves room for every reference it may

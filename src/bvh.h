@@ -75,6 +75,8 @@ struct isect_bvh {
  * indices and node counts stay within 32 bits). */
 #define ISECT_BVH_DEFAULT_SPLIT_BUDGET 0.5f
 /* larger budgets are clamped to this (the builder reserves their room) */
+/* DEFAULT's budget for the spatial splits of its top levels (bvh_sah.c) */
+#define ISECT_BVH_DEFAULT_TOP_SPLIT_BUDGET 0.25f
 #define ISECT_BVH_MAX_SPLIT_BUDGET 3.0f
 #define ISECT_BVH_MAX_REFERENCES ((size_t)0x7FFFFFFF)
 

@@ -180,7 +180,30 @@ isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim
     return ISECT_OK;
 }
 
-isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count,
+/* The references a tree over count primitives may hold: spatial splits
+ * add up to budget * count (HIGH at every level, DEFAULT in its top
+ * levels); none for a negative budget or FAST. */
+static size_t max_refs_of(const isect_build_options *options, size_t count)
+{
+    if (options->quality == ISECT_BUILD_FAST || options->split_budget < 0.0f || isnan(options->split_budget))
+        return count;
+    double budget = options->split_budget > 0.0f                ? options->split_budget
+                    : options->quality == ISECT_BUILD_HIGH ? ISECT_BVH_DEFAULT_SPLIT_BUDGET
+                                                             : ISECT_BVH_DEFAULT_TOP_SPLIT_BUDGET;
+    if (budget > ISECT_BVH_MAX_SPLIT_BUDGET)
+        budget = ISECT_BVH_MAX_SPLIT_BUDGET;
+    const double limit = (double)count * (1.0 + budget);
+    const size_t m = limit >= (double)ISECT_BVH_MAX_REFERENCES ? ISECT_BVH_MAX_REFERENCES : (size_t)limit;
+    return m < count ? count : m;
+}
+
+size_t isect__bvh_ref_capacity(const isect_build_options *options, size_t prim_count)
+{
+    /* HIGH's builder copies the references into its own pool */
+    return options->quality == ISECT_BUILD_DEFAULT ? max_refs_of(options, prim_count) : prim_count;
+}
+
+isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count, size_t refs_cap,
                               const isect_build_options *options, bool leaf_copies)
 {
     static const char *fn = "isect_scene_commit";
@@ -212,16 +235,9 @@ isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count
     }
     if (options->quality == ISECT_BUILD_FAST)
         return isect__bvh_build_morton(s, bvh, refs, count, isect__resolve_threads(options->threads), leaf_copies);
-    if (options->quality == ISECT_BUILD_HIGH && !(options->split_budget < 0.0f)) {
-        /* spatial splits: at most (1 + budget) * count references */
-        double budget = options->split_budget > 0.0f ? options->split_budget : ISECT_BVH_DEFAULT_SPLIT_BUDGET;
-        if (budget > ISECT_BVH_MAX_SPLIT_BUDGET)
-            budget = ISECT_BVH_MAX_SPLIT_BUDGET;
-        double limit = (double)count * (1.0 + budget);
-        size_t max_refs = limit >= (double)ISECT_BVH_MAX_REFERENCES ? ISECT_BVH_MAX_REFERENCES : (size_t)limit;
-        if (max_refs < count)
-            max_refs = count;
+    const bool high = options->quality == ISECT_BUILD_HIGH;
+    const size_t max_refs = max_refs_of(options, count);
+    if (high && max_refs > count)
         return isect__bvh_build_sbvh(s, bvh, refs, count, max_refs, options, leaf_copies);
-    }
-    return isect__bvh_build_sah(s, bvh, refs, count, options, leaf_copies);
+    return isect__bvh_build_sah(s, bvh, refs, count, refs_cap, max_refs, options, leaf_copies);
 }

@@ -148,8 +148,13 @@ uint32_t isect__bvh_node_pair(const isect_allocator *alloc, isect_bvh_node **nod
  * max_leaf set); on success s->bvh = bvh, on failure both are freed and the
  * status says why.  leaf_copies: make the 48-byte leaf copies (see
  * isect__bvh_finish). */
+/* Binned SAH (DEFAULT, and HIGH without spatial splits); max_refs > count
+ * lets the top levels make spatial splits (bvh_spatial.c) up to max_refs
+ * references in all (refs has room for refs_cap; the builder reallocates
+ * it if they need more). */
 isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
-                                  size_t count, const isect_build_options *options, bool leaf_copies);
+                                  size_t count, size_t refs_cap, size_t max_refs,
+                                  const isect_build_options *options, bool leaf_copies);
 /* Spatial-split SAH (ISECT_BUILD_HIGH with a split budget >= 0): refs may
  * be duplicated up to max_refs references in total (>= count). */
 isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,

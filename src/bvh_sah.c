@@ -23,6 +23,21 @@
  * same for every thread count: a split depends only on the node's
  * references (bin merges are min/max and sums).
  *
+ * Spatial splits (DEFAULT, with a split budget; Stich et al. 2009, the code
+ * in bvh_spatial.c): the top rounds go on down to nodes of spatial_min
+ * references (16 384, or primitives / 16 in smaller scenes), on one thread
+ * too, and each of those nodes may be cut spatially when the object split's
+ * children overlap by a quarter of its surface area or more.  A sample of
+ * every 8th reference estimates the gain first and picks the one axis
+ * binned in full; a node whose spatial split gains less than 3% tries none
+ * below it.  So scenes of small, evenly sized triangles (bunny, dragon)
+ * bin no spatial split at all, and Crytek Sponza, whose floors and walls
+ * cross every object split, gets them in its top five levels (1.6% more
+ * references).  A round's spatial splits are made after its object splits,
+ * in place, growing the reference array (which the scene allocated with
+ * room for the budget); each subtree's share of the budget is fixed when
+ * it is made, so the tree is the same for any thread count.
+ *
  * Degenerate input: when the centroids of a node coincide (zero extent on
  * every axis) the node is split in the middle of its list; below level
  * ISECT_BVH_SAH_LEVELS every split is an object median.  Both halve the
@@ -30,7 +45,7 @@
  *
  * Quality: DEFAULT bins with 32 bins per axis, HIGH with 128.
  */
-#include "bvh_v4.h"
+#include "bvh_spatial.h"
 
 #include <stdlib.h>
 
@@ -46,6 +61,21 @@
 /* subtrees at most this big (and every subtree when single-threaded) are
  * built as one task */
 #define TASK_MIN ((size_t)4096)
+/* spatial splits (DEFAULT with a split budget): tried in nodes of at least
+ * min(SPATIAL_TOP_MIN, primitives / 16) references, but not fewer than
+ * SPATIAL_FLOOR, when the object split's children overlap by at least
+ * SPATIAL_GATE of the node's surface area (see the file comment) */
+#define SPATIAL_TOP_MIN ((size_t)16384)
+#define SPATIAL_FLOOR ((size_t)256)
+#define SPATIAL_GATE 0.25
+/* a node whose spatial split gains less than this over the object split
+ * tries none in its subtree */
+#define SPATIAL_POOR_GAIN 1.03
+/* nodes of at least SPATIAL_SAMPLE_MIN references first estimate that gain
+ * from every SPATIAL_SAMPLE_STEP-th reference, and bin them all only when
+ * the estimate passes, and then only on the estimate's axis */
+#define SPATIAL_SAMPLE_MIN ((size_t)8192)
+#define SPATIAL_SAMPLE_STEP 8
 /* surface areas are computed in float when every extent of the node is at
  * most this (areas * counts stay far from FLT_MAX), otherwise in double */
 #define FLOAT_AREA_MAX 1e12f
@@ -199,8 +229,21 @@ static void par_bin_range(void *ctx, size_t b, size_t e)
 
 typedef struct split {
     bool leaf;
+    /* a spatial split, made after the round (mid and the boxes unset until
+     * then), with the object split to fall back on */
+    bool spatial;
+    /* a spatial split was evaluated and gained less than SPATIAL_POOR_GAIN */
+    bool spatial_poor;
     size_t mid;
     bbox lb, lc, rb, rc;
+    isect_spatial_setup ss;
+    isect_spatial_split ssp;
+    bin_setup obs;
+    int oaxis;
+    unsigned oplane;
+    /* apply_spatial's bookkeeping: the crossing range's end, the node's
+     * slots in the work array, and its pieces waiting there */
+    size_t cross_end, work, extra, tail;
 } split;
 
 /* A node of the top rounds, or a subtree task. */
@@ -209,6 +252,8 @@ typedef struct job {
     size_t begin, end;
     bbox nb, cb;
     unsigned level;
+    size_t max_refs;    /* top rounds: the references its subtree may hold (spatial splits) */
+    bool no_spatial;    /* top rounds: an ancestor's spatial split gained too little */
     split sp;           /* top rounds: the split */
     isect_bvh_node root; /* task: the subtree root */
     isect_bvh_node *out; /* task: its child pairs, out[l - 2] for local slot l */
@@ -234,6 +279,12 @@ typedef struct build_ctx {
     unsigned threads;
     size_t task_max; /* subtrees of at most this many prims become tasks */
     binset *par_bins; /* PAR_BIN_CHUNKS binsets, or NULL */
+    /* spatial splits in the top rounds: in nodes of at least spatial_min
+     * references (0: none) */
+    const isect_scene *s;
+    size_t spatial_min;
+    bool all_triangles;
+    isect_spatial_bins *par_sbins; /* PAR_BIN_CHUNKS, or NULL */
 } build_ctx;
 
 static bool list_push(const isect_allocator *alloc, job_list *l, const job *j)
@@ -612,11 +663,105 @@ static size_t partition(isect_prim_ref *refs, size_t begin, size_t end, const bi
     return partition_impl(refs, begin, end, bs, a, plane, sp, false);
 }
 
+typedef struct par_sbin_job {
+    const isect_prim_ref *refs;
+    size_t begin, chunk;
+    const isect_spatial_setup *ss;
+    isect_spatial_bins *scratch;
+} par_sbin_job;
+
+static void par_sbin_range(void *ctx, size_t b, size_t e)
+{
+    par_sbin_job *job = ctx;
+    isect_spatial_bins *bins = job->scratch + b / job->chunk;
+    isect__spatial_bins_clear(bins);
+    isect__spatial_bin(job->ss, job->refs, job->begin + b, job->begin + e, 1, bins);
+}
+
+/* Whether node [begin, end) (box nb, at most cap references in its
+ * subtree) is better split spatially than by the object split `best` of
+ * its bins: only when that split's children overlap by SPATIAL_GATE of the
+ * node's area (where they barely overlap, a spatial split cannot gain
+ * much, and binning it is the cost), and only within the budget.  On true
+ * *sp describes the split for apply_spatial. */
+static bool try_spatial(const build_ctx *ctx, const binset *bins, const bin_setup *bs, const best_split *best,
+                        size_t begin, size_t end, const bbox *nb, size_t cap, bool parallel, split *sp)
+{
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    v4 llo = pinf, lhi = ninf, rlo = pinf, rhi = ninf;
+    for (unsigned k = 0; k < bs->nb; k++) {
+        if (k < best->plane) {
+            llo = v4_min(llo, bins->lo[best->axis][k]);
+            lhi = v4_max(lhi, bins->hi[best->axis][k]);
+        } else {
+            rlo = v4_min(rlo, bins->lo[best->axis][k]);
+            rhi = v4_max(rhi, bins->hi[best->axis][k]);
+        }
+    }
+    bbox olb, orb;
+    v4_to_box(llo, lhi, &olb);
+    v4_to_box(rlo, rhi, &orb);
+    const double area = box_area(nb);
+    if (!(area > 0.0) || !(overlap_area(&olb, &orb) >= SPATIAL_GATE * area))
+        return false;
+    isect_spatial_setup ss;
+    if (!isect__spatial_setup(ctx->s, ctx->all_triangles, nb, &ss))
+        return false;
+    const size_t n = end - begin;
+    isect_spatial_bins sb;
+    if (n >= SPATIAL_SAMPLE_MIN) {
+        /* the estimate: the sample's spatial split, its counts scaled up,
+         * against the node's object split (optimistic: the sample's pieces
+         * bound less than all of them would) */
+        isect__spatial_bins_clear(&sb);
+        isect__spatial_bin(&ss, ctx->refs, begin, end, SPATIAL_SAMPLE_STEP, &sb);
+        const isect_spatial_split es = isect__spatial_sweep(&ss, &sb);
+        if (es.axis < 0 || !(es.cost * SPATIAL_SAMPLE_STEP * SPATIAL_POOR_GAIN <= best->cost)) {
+            sp->spatial_poor = true;
+            return false;
+        }
+        /* and the sample's axis is the one binned in full */
+        for (int a = 0; a < 3; a++)
+            ss.active[a] = a == es.axis;
+    }
+    if (parallel && ctx->par_sbins && n >= PAR_BIN_MIN && ctx->threads > 1) {
+        size_t chunk = n / (4 * (size_t)ctx->threads);
+        if (chunk < PAR_BIN_MIN / 4)
+            chunk = PAR_BIN_MIN / 4;
+        if ((n + chunk - 1) / chunk > PAR_BIN_CHUNKS)
+            chunk = (n + PAR_BIN_CHUNKS - 1) / PAR_BIN_CHUNKS;
+        const size_t chunks = (n + chunk - 1) / chunk;
+        par_sbin_job pj = {ctx->refs, begin, chunk, &ss, ctx->par_sbins};
+        isect__parallel_for(n, chunk, ctx->threads, par_sbin_range, &pj);
+        isect__spatial_bins_clear(&sb);
+        for (size_t c = 0; c < chunks; c++)
+            isect__spatial_bins_merge(&sb, &ctx->par_sbins[c]);
+    } else {
+        isect__spatial_bins_clear(&sb);
+        isect__spatial_bin(&ss, ctx->refs, begin, end, 1, &sb);
+    }
+    const isect_spatial_split ssp = isect__spatial_sweep(&ss, &sb);
+    sp->spatial_poor = !(ssp.cost * SPATIAL_POOR_GAIN <= best->cost);
+    if (ssp.axis < 0 || !(ssp.cost < best->cost) || ssp.nl + ssp.nr > cap)
+        return false;
+    sp->leaf = false;
+    sp->spatial = true;
+    sp->ss = ss;
+    sp->ssp = ssp;
+    sp->obs = *bs;
+    sp->oaxis = best->axis;
+    sp->oplane = best->plane;
+    return true;
+}
+
 /* Decide how to split node [begin, end) with bounds nb, centroid bounds cb
  * at `level` (the root is level 1), and partition the references
- * accordingly.  `parallel`: bin on several threads when the node is big. */
+ * accordingly.  `parallel`: bin on several threads when the node is big.
+ * cap > end - begin: the subtree may grow to cap references by spatial
+ * splits (the top rounds); such a split is only described in the result,
+ * for apply_spatial to make. */
 static split do_split(const build_ctx *ctx, binset *bins, size_t begin, size_t end, const bbox *nb,
-                      const bbox *cb, unsigned level, bool parallel)
+                      const bbox *cb, unsigned level, bool parallel, size_t cap)
 {
     split sp;
     memset(&sp, 0, sizeof sp);
@@ -697,6 +842,9 @@ static split do_split(const build_ctx *ctx, binset *bins, size_t begin, size_t e
         }
     }
 
+    if (cap > n && ctx->spatial_min && n >= ctx->spatial_min && in_float && !clamp &&
+        try_spatial(ctx, bins, &bs, &best, begin, end, nb, cap, parallel, &sp))
+        return sp;
     sp.leaf = false;
     sp.mid = partition(ctx->refs, begin, end, &bs, best.axis, best.plane, &sp, clamp);
     if (sp.mid == begin || sp.mid == end) {
@@ -995,7 +1143,7 @@ static void build_rec(const build_ctx *ctx, job *t, binset *bins, isect_bvh_node
         }
     }
     set_box(node, nb);
-    split sp = do_split(ctx, bins, begin, end, nb, cb, level, false);
+    split sp = do_split(ctx, bins, begin, end, nb, cb, level, false, 0);
     if (!sp.leaf && t->used + 2 > t->cap) {
         t->overflow = true; /* cannot happen: a subtree of m prims has at most m - 1 interior nodes */
         sp.leaf = true;
@@ -1038,7 +1186,8 @@ static void round_range(void *p, size_t begin, size_t end)
     binset bins;
     for (size_t i = begin; i < end; i++) {
         job *t = &lj->jobs[i];
-        t->sp = do_split(lj->ctx, &bins, t->begin, t->end, &t->nb, &t->cb, t->level, false);
+        t->sp = do_split(lj->ctx, &bins, t->begin, t->end, &t->nb, &t->cb, t->level, false,
+                         t->no_spatial ? 0 : t->max_refs);
     }
 }
 
@@ -1079,6 +1228,187 @@ size_t isect__bvh_sah_subtree(isect_prim_ref *refs, size_t n, const bbox *nb, co
         if (nodes[i].count)
             nodes[i].index += ref_base;
     return used;
+}
+
+/* ------------------------------------------------- spatial splits made */
+
+/* the old end of a spatially split node and the growth of the array up to
+ * and including it (array order) */
+typedef struct grown {
+    size_t end, growth;
+} grown;
+
+/* where position q (not inside a split node) moves: by the growth of the
+ * split nodes that end at or before it */
+static size_t moved(const grown *g, size_t m, size_t q)
+{
+    size_t lo = 0, hi = m; /* the first node ending after q */
+    while (lo < hi) {
+        const size_t mid = lo + (hi - lo) / 2;
+        if (g[mid].end <= q)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return lo ? q + g[lo - 1].growth : q;
+}
+
+typedef struct spatial_mem {
+    isect_prim_ref *work; /* the round's crossing references and their pieces */
+    size_t work_cap;
+    size_t refs_cap; /* of ctx->refs */
+    size_t max_refs; /* the budget: never more references than this */
+    grown *g;
+    size_t g_cap;
+} spatial_mem;
+
+/* the box and centroid box of refs[begin, end) (bounds_of, 4-wide) */
+static void fold_bounds(const isect_prim_ref *refs, size_t begin, size_t end, bbox *b, bbox *c)
+{
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    v4 lo = pinf, hi = ninf, clo = pinf, chi = ninf;
+    for (size_t i = begin; i < end; i++) {
+        const v4 l = v4_load3(refs[i].lo), h = v4_load3(refs[i].hi), ce = v4_centroid(l, h);
+        lo = v4_min(lo, l);
+        hi = v4_max(hi, h);
+        clo = v4_min(clo, ce);
+        chi = v4_max(chi, ce);
+    }
+    v4_to_box(lo, hi, b);
+    v4_to_box(clo, chi, c);
+}
+
+/* the boxes and centroid boxes of refs[begin, mid) and refs[mid, end) */
+static void children_bounds(const isect_prim_ref *refs, size_t begin, size_t mid, size_t end, split *sp)
+{
+    fold_bounds(refs, begin, mid, &sp->lb, &sp->lc);
+    fold_bounds(refs, mid, end, &sp->rb, &sp->rc);
+}
+
+/* Make the spatial splits the round v[0, m) chose, in place (in array
+ * order: the round's nodes are, and so are the tasks and leaves around
+ * them).  Each node is reordered and its crossing references cut
+ * (bvh_spatial.h); the pieces that do not fit in the node's range wait in
+ * mem->work while the reference array is opened up from the back, so that
+ * each reference after the first split node moves once, and every
+ * position after a split node (tasks, leaves, the round's other nodes)
+ * shifts by the growth before it.  A spatial split with an empty side
+ * becomes its object split.  *used: the references in the array. */
+static bool apply_spatial(build_ctx *ctx, job *v, size_t m, job_list *tasks, isect_bvh_node *top,
+                          size_t top_used, size_t *used, spatial_mem *mem)
+{
+    const isect_allocator *alloc = ctx->alloc;
+    size_t count = 0;
+    for (size_t i = 0; i < m; i++)
+        count += v[i].sp.spatial;
+    if (!count)
+        return true;
+    if (count > mem->g_cap) {
+        isect__free(alloc, mem->g);
+        mem->g = isect__alloc_array(alloc, count, sizeof *mem->g);
+        mem->g_cap = mem->g ? count : 0;
+        if (!mem->g)
+            return false;
+    }
+    /* reorder; each node's crossing references get 3 work slots each
+     * (sp.mid and sp.cross_end: the crossing range, relative to begin) */
+    size_t need = 0;
+    for (size_t i = 0; i < m; i++) {
+        job *j = &v[i];
+        if (!j->sp.spatial)
+            continue;
+        size_t mb, me;
+        isect__spatial_partition(&j->sp.ss, &j->sp.ssp, ctx->refs + j->begin, j->end - j->begin, &mb, &me);
+        j->sp.mid = mb;
+        j->sp.cross_end = me;
+        j->sp.work = need;
+        need += 3 * (me - mb);
+    }
+    if (!mem->work || need > mem->work_cap) {
+        isect__free(alloc, mem->work);
+        need = need ? need : 1;
+        mem->work = isect__alloc_array(alloc, need, sizeof *mem->work);
+        mem->work_cap = mem->work ? need : 0;
+        if (!mem->work)
+            return false;
+    }
+    size_t growth = 0, k = 0;
+    for (size_t i = 0; i < m; i++) {
+        job *j = &v[i];
+        if (!j->sp.spatial)
+            continue;
+        split *sp = &j->sp;
+        const size_t n = j->end - j->begin;
+        size_t nl, extra;
+        const isect_prim_ref *tail;
+        if (isect__spatial_cut(&sp->ss, &sp->ssp, ctx->refs + j->begin, n, sp->mid, sp->cross_end,
+                               mem->work + sp->work, &nl, &extra, &tail)) {
+            sp->mid = nl;
+            sp->extra = extra;
+            sp->tail = (size_t)(tail - mem->work);
+            growth += extra;
+            mem->g[k].end = j->end;
+            mem->g[k++].growth = growth;
+        } else {
+            sp->spatial = false;
+            sp->mid = partition(ctx->refs, j->begin, j->end, &sp->obs, sp->oaxis, sp->oplane, sp, false);
+            if (sp->mid == j->begin || sp->mid == j->end)
+                median_split(ctx, j->begin, j->end, &j->cb, sp);
+        }
+    }
+    count = k;
+    if (*used + growth > mem->refs_cap) {
+        /* (the scene allocates room for the budget: not reached from a
+         * commit) every subtree stays within its cap, so max_refs do */
+        isect_prim_ref *r = isect__alloc_array(alloc, mem->max_refs, sizeof *r);
+        if (!r)
+            return false;
+        memcpy(r, ctx->refs, *used * sizeof *r);
+        isect__free(alloc, ctx->refs);
+        ctx->refs = r;
+        mem->refs_cap = mem->max_refs;
+    }
+    /* open the array up from the back */
+    size_t seg_end = *used;
+    k = count;
+    for (size_t i = m; i-- > 0;) {
+        job *j = &v[i];
+        if (!j->sp.spatial)
+            continue;
+        k--;
+        const size_t g_after = mem->g[k].growth, g_before = k ? mem->g[k - 1].growth : 0;
+        const size_t n = j->end - j->begin, begin = j->begin + g_before;
+        memmove(ctx->refs + j->end + g_after, ctx->refs + j->end, (seg_end - j->end) * sizeof *ctx->refs);
+        if (g_before)
+            memmove(ctx->refs + begin, ctx->refs + j->begin, n * sizeof *ctx->refs);
+        memcpy(ctx->refs + begin + n, mem->work + j->sp.tail, j->sp.extra * sizeof *ctx->refs);
+        seg_end = j->begin;
+        j->begin = begin;
+        j->end = begin + n + j->sp.extra;
+        j->sp.mid = begin + j->sp.mid;
+        children_bounds(ctx->refs, j->begin, j->sp.mid, j->end, &j->sp);
+    }
+    *used += growth;
+    /* everything else after a split node moves with it */
+    for (size_t i = 0; i < m; i++) {
+        job *j = &v[i];
+        if (j->sp.spatial)
+            continue;
+        const size_t d = moved(mem->g, count, j->begin) - j->begin;
+        j->begin += d;
+        j->end += d;
+        j->sp.mid += d;
+    }
+    for (size_t i = 0; i < tasks->n; i++) {
+        job *t = &tasks->v[i];
+        const size_t d = moved(mem->g, count, t->begin) - t->begin;
+        t->begin += d;
+        t->end += d;
+    }
+    for (size_t i = 0; i < top_used; i++)
+        if (top[i].count)
+            top[i].index = (uint32_t)moved(mem->g, count, top[i].index);
+    return true;
 }
 
 /* ------------------------------------------------------------ root box */
@@ -1128,8 +1458,34 @@ static void root_bounds(const isect_prim_ref *refs, size_t count, unsigned threa
 
 /* ---------------------------------------------------------------- build */
 
+/* The size of the nodes that try spatial splits (0: none): DEFAULT with a
+ * budget, a scene with triangles; ISECT_SPATIAL_TOP_MIN in the environment
+ * (a decimal count, 0 for none) replaces it for tests and benchmarks. */
+static size_t spatial_min_of(const isect_scene *s, size_t count, size_t max_refs, bool *all_triangles)
+{
+    bool any = false, all = true;
+    for (size_t g = 0; g < s->geom_count; g++) {
+        const bool tri = s->geoms[g].kind == ISECT_GEOM_TRIANGLES;
+        any |= tri;
+        all &= tri;
+    }
+    *all_triangles = all;
+    if (max_refs <= count || !any)
+        return 0;
+    const char *e = getenv("ISECT_SPATIAL_TOP_MIN");
+    if (e && *e >= '0' && *e <= '9') {
+        char *end;
+        unsigned long long v = strtoull(e, &end, 10);
+        if (*end == '\0')
+            return v > SIZE_MAX ? SIZE_MAX : (size_t)v;
+    }
+    size_t m = count / 16 < SPATIAL_TOP_MIN ? count / 16 : SPATIAL_TOP_MIN;
+    return m < SPATIAL_FLOOR ? SPATIAL_FLOOR : m;
+}
+
 isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
-                                  size_t count, const isect_build_options *options, bool leaf_copies)
+                                  size_t count, size_t refs_cap, size_t max_refs,
+                                  const isect_build_options *options, bool leaf_copies)
 {
     static const char *fn = "isect_scene_commit";
     const isect_allocator *alloc = &s->alloc;
@@ -1147,6 +1503,13 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     } else {
         ctx.task_max = count;
     }
+    ctx.s = s;
+    ctx.spatial_min = spatial_min_of(s, count, max_refs, &ctx.all_triangles);
+    spatial_mem smem;
+    memset(&smem, 0, sizeof smem);
+    smem.refs_cap = refs_cap;
+    smem.max_refs = max_refs;
+    size_t used = count; /* references in ctx.refs (spatial splits add some) */
 
     job_list frontier = {0}, next = {0}, tasks = {0};
     binset *bins = NULL;
@@ -1154,12 +1517,16 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     isect_bvh_prim *prims = NULL;
     size_t top_used = 2, top_cap = 64;
     bool ok = true;
-    if (count > ctx.task_max) {
+    if (count > ctx.task_max || ctx.spatial_min) {
         bins = isect__alloc(alloc, sizeof *bins);
         ok = bins != NULL;
-        if (ok && count >= PAR_BIN_MIN) {
+        if (ok && count >= PAR_BIN_MIN && ctx.threads > 1) {
             ctx.par_bins = isect__alloc_array(alloc, PAR_BIN_CHUNKS, sizeof *ctx.par_bins);
             ok = ctx.par_bins != NULL;
+            if (ok && ctx.spatial_min) {
+                ctx.par_sbins = isect__alloc_array(alloc, PAR_BIN_CHUNKS, sizeof *ctx.par_sbins);
+                ok = ctx.par_sbins != NULL;
+            }
         }
     }
     if (ok) {
@@ -1172,6 +1539,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         memset(&root, 0, sizeof root);
         root.end = count;
         root.level = 1;
+        root.max_refs = max_refs;
         root_bounds(refs, count, ctx.threads, &root.nb, &root.cb);
         ok = list_push(alloc, &frontier, &root);
     }
@@ -1182,7 +1550,8 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         for (size_t i = 0; ok && i < frontier.n; i++) {
             job *j = &frontier.v[i];
             set_box(&top[j->slot], &j->nb);
-            if (j->end - j->begin <= ctx.task_max)
+            const size_t n = j->end - j->begin;
+            if (n <= ctx.task_max && !(ctx.spatial_min && n >= ctx.spatial_min))
                 ok = list_push(alloc, &tasks, j);
             else
                 frontier.v[big++] = *j;
@@ -1193,12 +1562,15 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         if (big < ctx.threads) {
             for (size_t i = 0; i < big; i++) {
                 job *j = &frontier.v[i];
-                j->sp = do_split(&ctx, bins, j->begin, j->end, &j->nb, &j->cb, j->level, true);
+                j->sp = do_split(&ctx, bins, j->begin, j->end, &j->nb, &j->cb, j->level, true,
+                                 j->no_spatial ? 0 : j->max_refs);
             }
         } else {
             list_job lj = {&ctx, frontier.v};
             isect__parallel_for(big, 1, ctx.threads, round_range, &lj);
         }
+        if (ctx.spatial_min)
+            ok = apply_spatial(&ctx, frontier.v, big, &tasks, top, top_used, &used, &smem);
         next.n = 0;
         for (size_t i = 0; ok && i < big; i++) {
             const job *j = &frontier.v[i];
@@ -1213,9 +1585,15 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
                 ok = false;
                 break;
             }
+            memset(&top[pair], 0, 2 * sizeof *top);
             node = &top[j->slot];
             node->index = pair;
             node->count = 0;
+            /* the budget's headroom shared in proportion to the children's sizes */
+            const size_t nl = j->sp.mid - j->begin, nr = j->end - j->sp.mid, room = j->max_refs - (nl + nr);
+            size_t cap_l = nl + (size_t)((double)room * (double)nl / (double)(nl + nr));
+            if (cap_l > j->max_refs - nr)
+                cap_l = j->max_refs - nr;
             job c;
             memset(&c, 0, sizeof c);
             c.level = j->level + 1;
@@ -1224,12 +1602,15 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
             c.end = j->sp.mid;
             c.nb = j->sp.lb;
             c.cb = j->sp.lc;
+            c.max_refs = cap_l;
+            c.no_spatial = j->no_spatial || j->sp.spatial_poor;
             ok = list_push(alloc, &next, &c);
             c.slot = pair + 1;
             c.begin = j->sp.mid;
             c.end = j->end;
             c.nb = j->sp.rb;
             c.cb = j->sp.rc;
+            c.max_refs = j->max_refs - cap_l;
             ok = ok && list_push(alloc, &next, &c);
         }
         job_list t = frontier;
@@ -1238,6 +1619,9 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     }
     isect__free(alloc, bins);
     isect__free(alloc, ctx.par_bins);
+    isect__free(alloc, ctx.par_sbins);
+    isect__free(alloc, smem.work);
+    isect__free(alloc, smem.g);
     isect__free(alloc, frontier.v);
     isect__free(alloc, next.v);
 
@@ -1254,10 +1638,26 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
             total += t->cap - 2;
         }
         nodes = isect__alloc_array(alloc, total, sizeof *nodes);
-        prims = leaf_copies ? isect__alloc_array(alloc, count, sizeof *prims) : NULL;
+        prims = leaf_copies ? isect__alloc_array(alloc, used, sizeof *prims) : NULL;
         ok = nodes && (!leaf_copies || prims);
     }
-    if (ok) {
+    if (ok && ctx.threads == 1) {
+        /* one after the other: each task's nodes right after the last
+         * one's, so the array is written as one prefix.  (Reserved ranges
+         * used in part touch every page of the array: Crytek Sponza's
+         * spatial top made 28 tasks, and the kernel clearing the huge pages
+         * of their unused parts cost ~18 ms of a 1-thread build.) */
+        list_job lj = {&ctx, tasks.v};
+        size_t at = top_used;
+        for (size_t i = 0; i < tasks.n; i++) {
+            job *t = &tasks.v[i];
+            t->base = at;
+            t->out = nodes + at;
+            task_range(&lj, i, i + 1);
+            at += t->used - 2;
+            ok &= !t->overflow;
+        }
+    } else if (ok) {
         for (size_t i = 0; i < tasks.n; i++)
             tasks.v[i].out = nodes + tasks.v[i].base;
         list_job lj = {&ctx, tasks.v};
@@ -1270,7 +1670,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         isect__free(alloc, prims);
         isect__free(alloc, top);
         isect__free(alloc, tasks.v);
-        isect__free(alloc, refs);
+        isect__free(alloc, ctx.refs);
         isect__free(alloc, bvh);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
     }
@@ -1298,5 +1698,5 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         pos += m;
     }
     isect__free(alloc, tasks.v);
-    return isect__bvh_finish(s, bvh, refs, count, nodes, pos, prims, ctx.threads);
+    return isect__bvh_finish(s, bvh, ctx.refs, used, nodes, pos, prims, ctx.threads);
 }

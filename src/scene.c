@@ -230,7 +230,8 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
         return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: unknown build quality %d", fn,
                            (int)o.quality);
 
-    isect_prim_ref *refs = isect__alloc_array(&s->alloc, s->prim_count, sizeof *refs);
+    const size_t refs_cap = o.accel == ISECT_ACCEL_BVH ? isect__bvh_ref_capacity(&o, s->prim_count) : s->prim_count;
+    isect_prim_ref *refs = isect__alloc_array(&s->alloc, refs_cap, sizeof *refs);
     if (!refs)
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory for %zu primitive bounds", fn,
                            s->prim_count);
@@ -307,7 +308,7 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
     if (o.accel == ISECT_ACCEL_BVH) {
         double t0 = now_seconds();
         const bool binary = keep_binary_tree();
-        isect_status bs = isect__bvh_build(s, refs, n, &o, binary);
+        isect_status bs = isect__bvh_build(s, refs, n, refs_cap, &o, binary);
         if (bs == ISECT_OK && !binary) {
             bs = build_wide(s);
             if (bs != ISECT_OK)

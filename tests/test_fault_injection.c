@@ -4,7 +4,8 @@
  * A counting allocator fails exactly the k-th allocation (once: later ones
  * succeed again).  A fixed scenario — create a scene, add every kind of
  * geometry (triangles copied and shared, spheres copied and shared, user
- * geometry, enough geometries to grow the geometry array), commit, query —
+ * geometry, enough geometries to grow the geometry array; big triangles
+ * that DEFAULT's spatial splits cut), commit, query —
  * is run for every k from 1 to the number of allocations the scenario makes,
  * once with the BVH at each quality and once with the scan.  Each run must:
  *   - see ISECT_ERROR_OUT_OF_MEMORY from exactly the call that hit the
@@ -103,6 +104,14 @@ static float *mesh_v;
 static uint32_t *mesh_i;
 static size_t mesh_nv, mesh_nt;
 static float sph[4 * 64];
+/* big triangles over all of the grid (four ramps z = 0.4 x + c): every
+ * object split's children hold them all, so DEFAULT's top levels cut them
+ * with spatial splits, whose allocations are then tested */
+static const float shell_v[] = {-1, -1, -0.7f, 1, -1, 0.1f, -1, 1, -0.7f, 1, 1, 0.1f,
+                                -1, -1, -0.4f, 1, -1, 0.4f, -1, 1, -0.4f, 1, 1, 0.4f,
+                                -1, -1, -0.1f, 1, -1, 0.7f, -1, 1, -0.1f, 1, 1, 0.7f,
+                                -1, -1, 0.2f,  1, -1, 1.0f, -1, 1, 0.2f,  1, 1, 1.0f};
+static const uint32_t shell_i[] = {0, 1, 3, 0, 3, 2, 4, 5, 7, 4, 7, 6, 8, 9, 11, 8, 11, 10, 12, 13, 15, 12, 15, 14};
 
 static void make_data(size_t grid)
 {
@@ -220,6 +229,7 @@ static void run_scenario(fault_alloc *fa, int config, unsigned threads, bool rel
     STEP(isect_scene_add_triangles(s, mesh_v, mesh_nv, 12, mesh_i, mesh_nt / 2, ISECT_BUFFER_SHARED, NULL));
     STEP(isect_scene_add_triangles(s, mesh_v, mesh_nv, 0, mesh_i + 3 * (mesh_nt / 2),
                                    mesh_nt - mesh_nt / 2, ISECT_BUFFER_SHARED, NULL));
+    STEP(isect_scene_add_triangles(s, shell_v, 16, 0, shell_i, 8, ISECT_BUFFER_COPY, NULL));
     STEP(isect_scene_add_spheres(s, sph, 32, 0, ISECT_BUFFER_COPY, NULL));
     STEP(isect_scene_add_spheres(s, sph + 4 * 32, 16, 32, ISECT_BUFFER_SHARED, NULL));
     STEP(isect_scene_add_user(s, &ug, 18, NULL));

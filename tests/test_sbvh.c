@@ -9,7 +9,9 @@
  * build is the same for any thread count, the validator reports corrupted
  * trees, and Crytek Sponza from the shared scenes (skipped without them).
  * The scenes are built both with spatial splits tried at every node and with
- * the default handoff of small subtrees to the binned builder.
+ * the default handoff of small subtrees to the binned builder.  DEFAULT's
+ * spatial splits in its top levels (src/bvh_spatial.c): against the scan
+ * with every kernel, the same tree for 1, 2 and 3 threads, the budget.
  * Sizes shrink with ISECT_TEST_SCALE.
  */
 #define _POSIX_C_SOURCE 200809L /* setenv */
@@ -43,6 +45,38 @@ static void ts_diagonal(tscene *t, tu_rng *rng, size_t n, float len)
         }
         for (int j = 0; j < 3; j++)
             ix[3 * i + j] = (uint32_t)(3 * i + j);
+    }
+}
+
+/* a building: floors (y = const, two triangles each across the whole
+ * [-1,1]^2 in x and z, slightly tilted) and the four walls, with n small
+ * triangles in between: the big triangles overlap every object split,
+ * the scenes spatial splits are for (Crytek Sponza's floors and walls) */
+static void ts_building(tscene *t, tu_rng *rng, size_t n)
+{
+    ts_soup(t, rng, n, 0, 1.0f);
+    const int floors = 5, quads = floors + 4;
+    float *v;
+    uint32_t *ix;
+    ts_add_mesh(t, 4 * (size_t)quads, 2 * (size_t)quads, &v, &ix);
+    for (int q = 0; q < quads; q++) {
+        float *p = &v[12 * q];
+        for (int c = 0; c < 4; c++) {
+            const float a = (c & 1) ? 1.0f : -1.0f, b = (c & 2) ? 1.0f : -1.0f;
+            if (q < floors) {
+                const float y = -1.0f + 2.0f * (float)q / (float)(floors - 1);
+                p[3 * c] = a, p[3 * c + 1] = y + 0.01f * a * b, p[3 * c + 2] = b;
+            } else {
+                const int w = q - floors, axis = w / 2 ? 2 : 0;
+                const float side = (w % 2) ? 1.0f : -1.0f;
+                p[3 * c + axis] = side + tu_range(rng, -0.01f, 0.01f);
+                p[3 * c + 1] = a;
+                p[3 * c + (2 - axis)] = b;
+            }
+        }
+        uint32_t bq = (uint32_t)(4 * q);
+        uint32_t *f = &ix[6 * q];
+        f[0] = bq, f[1] = bq + 1, f[2] = bq + 3, f[3] = bq, f[4] = bq + 3, f[5] = bq + 2;
     }
 }
 
@@ -552,6 +586,159 @@ static void test_sponza(tu_rng *rng)
     ts_free(&t);
 }
 
+/* ------------------------------------------- DEFAULT: spatial splits at the top */
+
+static isect_build_options default_opts(float budget, unsigned threads)
+{
+    isect_build_options o = bvh_opts(ISECT_BUILD_DEFAULT, 0, threads);
+    o.split_budget = budget;
+    return o;
+}
+
+/* the same binary tree, node by node from the roots (the node arrays are
+ * laid out differently for different thread counts) */
+static bool same_subtree(const struct isect_bvh *x, uint32_t i, const struct isect_bvh *y, uint32_t j, unsigned depth)
+{
+    if (depth > ISECT_BVH_MAX_DEPTH || i >= x->node_count || j >= y->node_count)
+        return false;
+    const isect_bvh_node *a = &x->nodes[i], *b = &y->nodes[j];
+    if (memcmp(a->lo, b->lo, sizeof a->lo) || memcmp(a->hi, b->hi, sizeof a->hi) || a->count != b->count)
+        return false;
+    if (a->count)
+        return a->index + (size_t)a->count <= x->prim_count && b->index + (size_t)b->count <= y->prim_count &&
+               memcmp(&x->prims[a->index], &y->prims[b->index], a->count * sizeof *x->prims) == 0;
+    return same_subtree(x, a->index, y, b->index, depth + 1) &&
+           same_subtree(x, a->index + 1, y, b->index + 1, depth + 1);
+}
+
+/* DEFAULT on scene t (spatial splits in its top levels): the binary tree
+ * on 1 thread, validated, the same on 2 and 3; every kernel and the
+ * binary traversal against the scan on the rays, on 2 threads (the
+ * parallel binning of big nodes); returns the reference count */
+static size_t check_default(const char *name, const tscene *t, const isect_ray *rays, size_t n)
+{
+    isect_build_options so = scan_opts();
+    isect_scene *scan = ts_build(t, &so);
+    answers ref = answers_of(scan, rays, n);
+    isect_scene_release(scan);
+    use_binary_traversal(true);
+    isect_build_options o = default_opts(0.0f, 1);
+    isect_scene *one = ts_build(t, &o);
+    char what[160];
+    snprintf(what, sizeof what, "%s DEFAULT binary", name);
+    check_valid(one, what);
+    diff_answers(&ref, one, rays, what);
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(one, &st));
+    const size_t refs = st.reference_count;
+    CHECK(refs >= valid_count(&st));
+    CHECK(refs <= (size_t)((1.0 + ISECT_BVH_DEFAULT_TOP_SPLIT_BUDGET) * (double)valid_count(&st)));
+    printf("%s DEFAULT: %zu primitives, %zu references (%.3f per primitive), SAH %.2f, %zu hits of %zu rays\n",
+           name, valid_count(&st), refs, (double)refs / (double)(valid_count(&st) ? valid_count(&st) : 1),
+           st.sah_cost, answers_hits(&ref), n);
+    for (unsigned th = 2; th <= 3; th++) {
+        o.threads = th;
+        isect_scene *u = ts_build(t, &o);
+        CHECK_MSG(u->bvh && one->bvh && same_subtree(one->bvh, 0, u->bvh, 0, 1),
+                  "%s: the tree on %u threads differs from the 1-thread one", what, th);
+        isect_scene_release(u);
+    }
+    isect_scene_release(one);
+    use_binary_traversal(false);
+    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
+    for (int v = 0; kernels[v]; v++) {
+        setenv("ISECT_KERNEL", kernels[v]->name, 1);
+        o.threads = 2;
+        isect_scene *s = ts_build(t, &o);
+        snprintf(what, sizeof what, "%s DEFAULT %s (wide)", name, kernels[v]->name);
+        check_valid(s, what);
+        diff_answers(&ref, s, rays, what);
+        isect_scene_release(s);
+    }
+    unsetenv("ISECT_KERNEL");
+    answers_free(&ref);
+    return refs;
+}
+
+static void test_default_spatial(tu_rng *rng)
+{
+    const size_t nrays = tu_scaled(4000);
+    isect_ray *rays = malloc(nrays * sizeof *rays);
+    for (int kind = 0; kind < 4; kind++) {
+        tscene t = {0};
+        const char *name = "";
+        /* the parallel binning needs nodes of 2^15 references */
+        size_t n = tu_scaled(kind == 0 ? 40000 : 8000);
+        switch (kind) {
+        case 0: ts_building(&t, rng, n), name = "big building"; break;
+        case 1: ts_building(&t, rng, n), name = "building"; break;
+        case 2:
+            ts_building(&t, rng, n);
+            ts_spheres(&t, 's', rng, n / 4, 0, 1.0f);
+            ts_boxes(&t, rng, n / 8, 1.0f);
+            ts_spheres(&t, 'u', rng, n / 8, 0, 1.0f);
+            name = "building + spheres + user";
+            break;
+        default:
+            ts_axis_grid(&t, rng, n / 2);
+            ts_diagonal(&t, rng, n / 2, 1.5f);
+            name = "axis grid + diagonal";
+            break;
+        }
+        isect_build_options so = scan_opts();
+        isect_scene *scan = ts_build(&t, &so);
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(scan, &st));
+        isect_scene_release(scan);
+        const size_t third = nrays / 3;
+        gen_random_rays(rng, &st, rays, third);
+        gen_camera_rays(rng, &st, rays + third, third);
+        gen_plane_rays(rng, rays + 2 * third, nrays - 2 * third, &t);
+        const size_t refs = check_default(name, &t, rays, nrays);
+        /* the floors and walls: the top's spatial splits must cut them */
+        if (kind <= 2)
+            CHECK_MSG(refs > valid_count(&st), "%s: spatial splits expected in DEFAULT's top (%zu for %zu)", name,
+                      refs, valid_count(&st));
+        ts_free(&t);
+    }
+    free(rays);
+
+    /* the budget: none for a negative one or ISECT_SPATIAL_TOP_MIN=0, a
+     * small one holds */
+    tscene t = {0};
+    ts_building(&t, rng, tu_scaled(8000));
+    const size_t n = t.tcount[0] + t.tcount[1];
+    use_binary_traversal(true);
+    const float budgets[] = {-1.0f, 1e-3f, 0.0f};
+    for (int i = 0; i < 3; i++) {
+        isect_build_options o = default_opts(budgets[i], 1);
+        isect_scene *s = ts_build(&t, &o);
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(s, &st));
+        check_valid(s, "DEFAULT budget");
+        printf("DEFAULT budget %g: %zu references for %zu triangles\n", (double)budgets[i], st.reference_count, n);
+        if (budgets[i] < 0.0f)
+            CHECK(st.reference_count == n);
+        else if (budgets[i] > 0.0f)
+            CHECK(st.reference_count <= (size_t)((double)n * (1.0 + budgets[i])));
+        else
+            CHECK(st.reference_count > n);
+        isect_scene_release(s);
+    }
+    setenv("ISECT_SPATIAL_TOP_MIN", "0", 1);
+    {
+        isect_build_options o = default_opts(0.0f, 1);
+        isect_scene *s = ts_build(&t, &o);
+        isect_scene_stats st;
+        CHECK_OK(isect_scene_get_stats(s, &st));
+        CHECK(st.reference_count == n);
+        isect_scene_release(s);
+    }
+    unsetenv("ISECT_SPATIAL_TOP_MIN");
+    use_binary_traversal(false);
+    ts_free(&t);
+}
+
 int main(void)
 {
     tu_rng rng;
@@ -566,6 +753,7 @@ int main(void)
     unsetenv("ISECT_SBVH_BINNED_BELOW");
     test_scenes(&rng, false);
     test_large_handoff(&rng);
+    test_default_spatial(&rng);
     test_sponza(&rng);
     return tu_finish("test_sbvh");
 }

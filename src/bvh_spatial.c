@@ -1,0 +1,358 @@
+/*
+ * bvh_spatial.c — spatial splits for the top levels of the binned builder
+ * (bvh_sah.c, DEFAULT quality): the binning, the sweep and the split itself
+ * (see bvh_spatial.h).  The idea is Stich, Friedrich, Dietrich, "Spatial
+ * Splits in Bounding Volume Hierarchies" (HPG 2009); bvh_sbvh.c evaluates it
+ * at every node in double for HIGH.  This one is for a build that must
+ * stay as fast as Embree's default one: it bins in float, 4-wide, and
+ * chops a triangle only on the axes where its box crosses a slab boundary,
+ * each piece bounded the way Embree's spatial binning does it: the
+ * triangle is cut at each boundary in turn, the part below it closing the
+ * slab and the part above it (intersected with the reference's box)
+ * carried on.  These boxes only estimate the split; the split itself clips
+ * conservatively in double (isect__clip_box).
+ */
+#include "bvh_spatial.h"
+
+/* an axis is cut only when the node is at least this fraction of its
+ * longest extent along it (as bvh_sbvh.c) */
+#define SPATIAL_MIN_EXTENT 0.25f
+
+bool isect__spatial_setup(const isect_scene *s, bool all_triangles, const bbox *nb, isect_spatial_setup *ss)
+{
+    memset(ss, 0, sizeof *ss);
+    ss->s = s;
+    ss->all_triangles = all_triangles;
+    float longest = 0.0f;
+    for (int a = 0; a < 3; a++) {
+        const float e = nb->hi[a] - nb->lo[a];
+        longest = e > longest ? e : longest;
+    }
+    bool any = false;
+    for (int a = 0; a < 3; a++) {
+        const float e = nb->hi[a] - nb->lo[a];
+        ss->lo[a] = nb->lo[a];
+        ss->w[a] = e / (float)ISECT_SPATIAL_BINS;
+        ss->inv[a] = (float)ISECT_SPATIAL_BINS / e;
+        ss->active[a] = e > 0.0f && e >= SPATIAL_MIN_EXTENT * longest && isfinite(e) && ss->w[a] > 0.0f &&
+                        isfinite(ss->inv[a]);
+        if (!ss->active[a])
+            ss->w[a] = ss->inv[a] = 0.0f;
+        any |= ss->active[a];
+    }
+    return any;
+}
+
+void isect__spatial_bins_clear(isect_spatial_bins *b)
+{
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    for (int a = 0; a < 3; a++)
+        for (unsigned k = 0; k < ISECT_SPATIAL_BINS; k++) {
+            b->lo[a][k] = pinf;
+            b->hi[a][k] = ninf;
+            b->enter[a][k] = b->exit[a][k] = 0;
+        }
+}
+
+void isect__spatial_bins_merge(isect_spatial_bins *dst, const isect_spatial_bins *src)
+{
+    for (int a = 0; a < 3; a++)
+        for (unsigned k = 0; k < ISECT_SPATIAL_BINS; k++) {
+            dst->lo[a][k] = v4_min(dst->lo[a][k], src->lo[a][k]);
+            dst->hi[a][k] = v4_max(dst->hi[a][k], src->hi[a][k]);
+            dst->enter[a][k] += src->enter[a][k];
+            dst->exit[a][k] += src->exit[a][k];
+        }
+}
+
+static inline bool is_triangle(const isect_spatial_setup *ss, const isect_prim_ref *r)
+{
+    return ss->all_triangles || ss->s->geoms[r->geom_id].kind == ISECT_GEOM_TRIANGLES;
+}
+
+/* the slabs of lo and hi on every axis (the same computation for binning
+ * and splitting, so their counts agree) */
+static ALWAYS_INLINE void slabs_of(const isect_spatial_setup *ss, v4 lo, v4 hi, int32_t k0[4], int32_t k1[4])
+{
+    const v4 origin = v4_set3(ss->lo[0], ss->lo[1], ss->lo[2]);
+    const v4 scale = v4_set3(ss->inv[0], ss->inv[1], ss->inv[2]);
+    const v4 top = v4_set1((float)(ISECT_SPATIAL_BINS - 1));
+    v4_trunc(bin_coord(lo, origin, scale, top), k0);
+    v4_trunc(bin_coord(hi, origin, scale, top), k1);
+}
+
+/* the slab of a reference kept whole (not a triangle): its centroid's */
+static ALWAYS_INLINE void centroid_slabs(const isect_spatial_setup *ss, v4 lo, v4 hi, int32_t k[4])
+{
+    const v4 origin = v4_set3(ss->lo[0], ss->lo[1], ss->lo[2]);
+    const v4 scale = v4_set3(ss->inv[0], ss->inv[1], ss->inv[2]);
+    const v4 top = v4_set1((float)(ISECT_SPATIAL_BINS - 1));
+    v4_trunc(bin_coord(v4_centroid(lo, hi), origin, scale, top), k);
+}
+
+static ALWAYS_INLINE void grow(isect_spatial_bins *b, int a, int32_t k, v4 lo, v4 hi)
+{
+    b->lo[a][k] = v4_min(b->lo[a][k], lo);
+    b->hi[a][k] = v4_max(b->hi[a][k], hi);
+}
+
+/* The pieces of triangle v (corners; lane 3 zero) in slabs k0..k1 of axis
+ * a, the reference's box [rlo, rhi] bounding them all. */
+static void chop(const isect_spatial_setup *ss, int a, int32_t k0, int32_t k1, v4 rlo, v4 rhi, const v4 v[3],
+                 const float x[3], isect_spatial_bins *b)
+{
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    for (int32_t k = k0; k < k1; k++) {
+        const float pos = ss->lo[a] + (float)(k + 1) * ss->w[a];
+        v4 llo = pinf, lhi = ninf, ulo = pinf, uhi = ninf; /* below and above pos */
+        for (int i = 0; i < 3; i++) {
+            if (x[i] <= pos) {
+                llo = v4_min(llo, v[i]);
+                lhi = v4_max(lhi, v[i]);
+            }
+            if (x[i] >= pos) {
+                ulo = v4_min(ulo, v[i]);
+                uhi = v4_max(uhi, v[i]);
+            }
+        }
+        for (int i = 0; i < 3; i++) {
+            const int j = i == 2 ? 0 : i + 1;
+            if ((x[i] < pos && x[j] > pos) || (x[i] > pos && x[j] < pos)) {
+                const v4 t = v4_set1((pos - x[i]) / (x[j] - x[i]));
+                const v4 c = v4_add(v[i], v4_mul(t, v4_sub(v[j], v[i])));
+                llo = v4_min(llo, c);
+                lhi = v4_max(lhi, c);
+                ulo = v4_min(ulo, c);
+                uhi = v4_max(uhi, c);
+            }
+        }
+        llo = v4_max(llo, rlo);
+        lhi = v4_min(lhi, rhi);
+        if (v4_le3(llo, lhi))
+            grow(b, a, k, llo, lhi);
+        rlo = v4_max(ulo, rlo);
+        rhi = v4_min(uhi, rhi);
+        if (!v4_le3(rlo, rhi))
+            return; /* nothing of the triangle is left above */
+    }
+    grow(b, a, k1, rlo, rhi);
+}
+
+void isect__spatial_bin(const isect_spatial_setup *ss, const isect_prim_ref *refs, size_t begin, size_t end,
+                        size_t step, isect_spatial_bins *b)
+{
+    for (size_t i = begin; i < end; i += step) {
+        const isect_prim_ref *r = &refs[i];
+        const v4 lo = v4_load3(r->lo), hi = v4_load3(r->hi);
+        if (!is_triangle(ss, r)) {
+            int32_t k[4];
+            centroid_slabs(ss, lo, hi, k);
+            for (int a = 0; a < 3; a++)
+                if (ss->active[a]) {
+                    grow(b, a, k[a], lo, hi);
+                    b->enter[a][k[a]]++;
+                    b->exit[a][k[a]]++;
+                }
+            continue;
+        }
+        int32_t k0[4], k1[4];
+        slabs_of(ss, lo, hi, k0, k1);
+        bool fetched = false;
+        v4 v[3];
+        float x[3][3]; /* x[a][i]: corner i's coordinate a */
+        for (int a = 0; a < 3; a++) {
+            if (!ss->active[a])
+                continue;
+            b->enter[a][k0[a]]++;
+            b->exit[a][k1[a]]++;
+            if (k0[a] == k1[a]) {
+                grow(b, a, k0[a], lo, hi);
+                continue;
+            }
+            if (!fetched) {
+                const isect_geometry *g = &ss->s->geoms[r->geom_id];
+                const uint32_t *ix = isect__triangle(g, r->prim_id);
+                for (int c = 0; c < 3; c++) {
+                    const float *p = isect__vertex(g, ix[c]);
+                    v[c] = v4_set3(p[0], p[1], p[2]);
+                    for (int d = 0; d < 3; d++)
+                        x[d][c] = p[d];
+                }
+                fetched = true;
+            }
+            chop(ss, a, k0[a], k1[a], lo, hi, v, x[a], b);
+        }
+    }
+}
+
+static double half_area(v4 lo, v4 hi)
+{
+    bbox b;
+    v4_to_box(lo, hi, &b);
+    return 0.5 * box_area(&b);
+}
+
+isect_spatial_split isect__spatial_sweep(const isect_spatial_setup *ss, const isect_spatial_bins *b)
+{
+    isect_spatial_split best;
+    memset(&best, 0, sizeof best);
+    best.axis = -1;
+    best.cost = INFINITY;
+    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
+    for (int a = 0; a < 3; a++) {
+        if (!ss->active[a])
+            continue;
+        v4 rlo[ISECT_SPATIAL_BINS], rhi[ISECT_SPATIAL_BINS];
+        size_t rcnt[ISECT_SPATIAL_BINS];
+        double rcost[ISECT_SPATIAL_BINS];
+        v4 lo = pinf, hi = ninf;
+        size_t cnt = 0;
+        for (unsigned p = ISECT_SPATIAL_BINS - 1; p >= 1; p--) {
+            lo = v4_min(lo, b->lo[a][p]);
+            hi = v4_max(hi, b->hi[a][p]);
+            cnt += b->exit[a][p];
+            rlo[p] = lo, rhi[p] = hi, rcnt[p] = cnt;
+            rcost[p] = cnt ? half_area(lo, hi) * (double)cnt : 0.0;
+        }
+        lo = pinf, hi = ninf;
+        cnt = 0;
+        for (unsigned p = 1; p < ISECT_SPATIAL_BINS; p++) {
+            lo = v4_min(lo, b->lo[a][p - 1]);
+            hi = v4_max(hi, b->hi[a][p - 1]);
+            cnt += b->enter[a][p - 1];
+            if (!cnt || !rcnt[p])
+                continue;
+            const double c = half_area(lo, hi) * (double)cnt + rcost[p];
+            if (c < best.cost) {
+                best.cost = c;
+                best.axis = a;
+                best.plane = p;
+                v4_to_box(lo, hi, &best.lb);
+                v4_to_box(rlo[p], rhi[p], &best.rb);
+                best.nl = cnt;
+                best.nr = rcnt[p];
+            }
+        }
+    }
+    return best;
+}
+
+static void set_box_of(isect_prim_ref *r, const bbox *b)
+{
+    memcpy(r->lo, b->lo, sizeof r->lo);
+    memcpy(r->hi, b->hi, sizeof r->hi);
+}
+
+/* -1: the reference lies below the plane (in bins), 1: above, 0: its box
+ * crosses it (a triangle: the only kind that is cut) */
+static ALWAYS_INLINE int side_of(const isect_spatial_setup *ss, int a, int32_t p, const isect_prim_ref *x)
+{
+    const v4 lo = v4_load3(x->lo), hi = v4_load3(x->hi);
+    if (!is_triangle(ss, x)) {
+        int32_t k[4];
+        centroid_slabs(ss, lo, hi, k);
+        return k[a] < p ? -1 : 1;
+    }
+    int32_t k0[4], k1[4];
+    slabs_of(ss, lo, hi, k0, k1);
+    return k1[a] < p ? -1 : (k0[a] >= p ? 1 : 0);
+}
+
+static inline void swap_refs(isect_prim_ref *a, isect_prim_ref *b)
+{
+    const isect_prim_ref t = *a;
+    *a = *b;
+    *b = t;
+}
+
+void isect__spatial_partition(const isect_spatial_setup *ss, const isect_spatial_split *sp, isect_prim_ref *refs,
+                              size_t n, size_t *mb, size_t *me)
+{
+    const int a = sp->axis;
+    const int32_t p = (int32_t)sp->plane;
+    /* [0, lt) below, [lt, i) crossing, [gt, n) above (Dijkstra's three-way
+     * partition: each reference classified once) */
+    size_t lt = 0, i = 0, gt = n;
+    while (i < gt) {
+        const int side = side_of(ss, a, p, &refs[i]);
+        if (side < 0)
+            swap_refs(&refs[lt++], &refs[i++]);
+        else if (side > 0)
+            swap_refs(&refs[i], &refs[--gt]);
+        else
+            i++;
+    }
+    *mb = lt;
+    *me = gt;
+}
+
+bool isect__spatial_cut(const isect_spatial_setup *ss, const isect_spatial_split *sp, isect_prim_ref *refs,
+                        size_t n, size_t mb, size_t me, isect_prim_ref *work, size_t *nl, size_t *extra,
+                        const isect_prim_ref **tail)
+{
+    const int a = sp->axis;
+    /* the plane: where the slabs' float computation puts the boundary,
+     * within rounding; any plane keeps the clipped boxes conservative */
+    const double s = (double)ss->lo[a] + (double)sp->plane * (double)ss->w[a];
+    /* unsplitting compares against the binned children (Stich et al. 2009, 4.3) */
+    const double al = box_area(&sp->lb), ar = box_area(&sp->rb);
+    const double NL = (double)sp->nl, NR = (double)sp->nr;
+    const size_t k = me - mb;
+    isect_prim_ref *in = work, *left = work + k, *right = work + 2 * k;
+    size_t il = 0, ir = 0;
+    memcpy(in, refs + mb, k * sizeof *in);
+    for (size_t i = 0; i < k; i++) {
+        const isect_prim_ref *x = &in[i];
+        double v[3][3];
+        bbox xb, cl, cr;
+        isect__ref_corners(ss->s, x, v);
+        memcpy(xb.lo, x->lo, sizeof xb.lo);
+        memcpy(xb.hi, x->hi, sizeof xb.hi);
+        const bool hl = isect__clip_box(v, a, -INFINITY, s, &xb, &cl);
+        const bool hr = isect__clip_box(v, a, s, INFINITY, &xb, &cr);
+        int side; /* -1 left, 1 right, 0 both (clipped), -2 / 2 one side, clipped */
+        if (!hl && !hr) {
+            side = -1; /* cannot happen (the box holds the triangle); keep it whole */
+        } else if (!hr) {
+            side = -2;
+        } else if (!hl) {
+            side = 2;
+        } else {
+            bbox ul = sp->lb, ur = sp->rb;
+            box_union(&ul, &xb);
+            box_union(&ur, &xb);
+            const double c_split = al * NL + ar * NR;
+            const double c_left = box_area(&ul) * NL + ar * (NR - 1.0);
+            const double c_right = al * (NL - 1.0) + box_area(&ur) * NR;
+            if (c_left < c_split && c_left <= c_right)
+                side = -1;
+            else if (c_right < c_split)
+                side = 1;
+            else
+                side = 0;
+        }
+        if (side <= 0) {
+            left[il] = *x;
+            if (side == 0 || side == -2)
+                set_box_of(&left[il], &cl);
+            il++;
+        }
+        if (side >= 0) {
+            right[ir] = *x;
+            if (side == 0 || side == 2)
+                set_box_of(&right[ir], &cr);
+            ir++;
+        }
+    }
+    if (mb + il == 0 || ir + (n - me) == 0)
+        return false; /* refs were only reordered */
+    /* left: refs[0, mb) and the left pieces; right: the first right pieces
+     * in the rest of the crossing range, then refs[me, n), then the others */
+    memcpy(refs + mb, left, il * sizeof *refs);
+    const size_t gap = k - il, in_gap = ir < gap ? ir : gap;
+    memcpy(refs + mb + il, right, in_gap * sizeof *refs);
+    *nl = mb + il;
+    *extra = ir - in_gap;
+    *tail = right + in_gap;
+    return true;
+}
