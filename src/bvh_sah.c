@@ -73,7 +73,7 @@
 #define SPATIAL_POOR_GAIN 1.03
 /* nodes of at least SPATIAL_SAMPLE_MIN references first estimate that gain
  * from every SPATIAL_SAMPLE_STEP-th reference, and bin them all only when
- * the estimate passes, and then only on the estimate's axis */
+ * the estimate passes */
 #define SPATIAL_SAMPLE_MIN ((size_t)8192)
 #define SPATIAL_SAMPLE_STEP 8
 /* surface areas are computed in float when every extent of the node is at
@@ -720,9 +720,10 @@ static bool try_spatial(const build_ctx *ctx, const binset *bins, const bin_setu
             sp->spatial_poor = true;
             return false;
         }
-        /* and the sample's axis is the one binned in full */
-        for (int a = 0; a < 3; a++)
-            ss.active[a] = a == es.axis;
+        /* the sample only gates: it ranks the axes unreliably (on Crytek
+         * Sponza it underrates the vertical one by up to 40%; binning only
+         * its best axis, or its best two, in full lost the better split at
+         * 2 of the top 6 nodes) */
     }
     if (parallel && ctx->par_sbins && n >= PAR_BIN_MIN && ctx->threads > 1) {
         size_t chunk = n / (4 * (size_t)ctx->threads);
