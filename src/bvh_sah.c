@@ -32,7 +32,7 @@
  * binned in full; a node whose spatial split gains less than 3% tries none
  * below it.  So scenes of small, evenly sized triangles (bunny, dragon)
  * bin no spatial split at all, and Crytek Sponza, whose floors and walls
- * cross every object split, gets them in its top five levels (1.6% more
+ * cross every object split, gets them in its top five levels (2.0% more
  * references).  A round's spatial splits are made after its object splits,
  * in place, growing the reference array (which the scene allocated with
  * room for the budget); each subtree's share of the budget is fixed when
