@@ -243,26 +243,39 @@ static void set_box_of(isect_prim_ref *r, const bbox *b)
     memcpy(r->hi, b->hi, sizeof r->hi);
 }
 
-/* -1: the reference lies below the plane (in bins), 1: above, 0: its box
- * crosses it (a triangle: the only kind that is cut) */
-static ALWAYS_INLINE int side_of(const isect_spatial_setup *ss, int a, int32_t p, const isect_prim_ref *x)
+/* the slab a reference enters (its box's low end; a primitive kept whole:
+ * its centroid's) and the one it leaves from, on axis a */
+static ALWAYS_INLINE void enter_leave(const isect_spatial_setup *ss, int a, const isect_prim_ref *x, int32_t *k0,
+                                      int32_t *k1)
 {
     const v4 lo = v4_load3(x->lo), hi = v4_load3(x->hi);
-    if (!is_triangle(ss, x)) {
-        int32_t k[4];
-        centroid_slabs(ss, lo, hi, k);
-        return k[a] < p ? -1 : 1;
+    int32_t e[4], l[4];
+    if (is_triangle(ss, x)) {
+        slabs_of(ss, lo, hi, e, l);
+    } else {
+        centroid_slabs(ss, lo, hi, e);
+        l[a] = e[a];
     }
-    int32_t k0[4], k1[4];
-    slabs_of(ss, lo, hi, k0, k1);
-    return k1[a] < p ? -1 : (k0[a] >= p ? 1 : 0);
+    *k0 = e[a];
+    *k1 = l[a];
 }
 
-static inline void swap_refs(isect_prim_ref *a, isect_prim_ref *b)
+/* Reorder refs[0, n) so that those with (enters ? k0 : k1) < p come first
+ * (a branch-free Lomuto pass: each element swapped with the first of the
+ * others, which keeps [0, j) taken and [j, i) not); returns their count. */
+static size_t split_by_slab(const isect_spatial_setup *ss, int a, int32_t p, isect_prim_ref *refs, size_t n,
+                            bool enters)
 {
-    const isect_prim_ref t = *a;
-    *a = *b;
-    *b = t;
+    size_t j = 0;
+    for (size_t i = 0; i < n; i++) {
+        const isect_prim_ref x = refs[i];
+        int32_t k0, k1;
+        enter_leave(ss, a, &x, &k0, &k1);
+        refs[i] = refs[j];
+        refs[j] = x;
+        j += (size_t)((enters ? k0 : k1) < p);
+    }
+    return j;
 }
 
 void isect__spatial_partition(const isect_spatial_setup *ss, const isect_spatial_split *sp, isect_prim_ref *refs,
@@ -270,20 +283,12 @@ void isect__spatial_partition(const isect_spatial_setup *ss, const isect_spatial
 {
     const int a = sp->axis;
     const int32_t p = (int32_t)sp->plane;
-    /* [0, lt) below, [lt, i) crossing, [gt, n) above (Dijkstra's three-way
-     * partition: each reference classified once) */
-    size_t lt = 0, i = 0, gt = n;
-    while (i < gt) {
-        const int side = side_of(ss, a, p, &refs[i]);
-        if (side < 0)
-            swap_refs(&refs[lt++], &refs[i++]);
-        else if (side > 0)
-            swap_refs(&refs[i], &refs[--gt]);
-        else
-            i++;
-    }
-    *mb = lt;
-    *me = gt;
+    /* those entering below the plane, then of them those leaving below it
+     * too: [0, mb) below, [mb, me) crossing, [me, n) above (two passes
+     * without a branch per reference: a three-way partition's branches
+     * mispredicted, 10 ns a reference on Crytek Sponza) */
+    *me = split_by_slab(ss, a, p, refs, n, true);
+    *mb = split_by_slab(ss, a, p, refs, *me, false);
 }
 
 bool isect__spatial_cut(const isect_spatial_setup *ss, const isect_spatial_split *sp, isect_prim_ref *refs,
