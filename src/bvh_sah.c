@@ -1286,6 +1286,54 @@ static void children_bounds(const isect_prim_ref *refs, size_t begin, size_t mid
     fold_bounds(refs, mid, end, &sp->rb, &sp->rc);
 }
 
+typedef struct apply_job {
+    const build_ctx *ctx;
+    job *v;
+    isect_prim_ref *work;
+} apply_job;
+
+static void reorder_range(void *p, size_t begin, size_t end)
+{
+    const apply_job *aj = p;
+    for (size_t i = begin; i < end; i++) {
+        job *j = &aj->v[i];
+        if (!j->sp.spatial)
+            continue;
+        size_t mb, me;
+        isect__spatial_partition(&j->sp.ss, &j->sp.ssp, aj->ctx->refs + j->begin, j->end - j->begin, &mb, &me);
+        j->sp.mid = mb;
+        j->sp.cross_end = me;
+    }
+}
+
+/* a node's cut: sp.mid becomes its left count, sp.extra and sp.tail its
+ * pieces waiting in the work array; or, with a side empty, its object
+ * split (no longer spatial) */
+static void cut_range(void *p, size_t begin, size_t end)
+{
+    const apply_job *aj = p;
+    const build_ctx *ctx = aj->ctx;
+    for (size_t i = begin; i < end; i++) {
+        job *j = &aj->v[i];
+        split *sp = &j->sp;
+        if (!sp->spatial)
+            continue;
+        size_t nl, extra;
+        const isect_prim_ref *tail;
+        if (isect__spatial_cut(&sp->ss, &sp->ssp, ctx->refs + j->begin, j->end - j->begin, sp->mid, sp->cross_end,
+                               aj->work + sp->work, &nl, &extra, &tail)) {
+            sp->mid = nl;
+            sp->extra = extra;
+            sp->tail = (size_t)(tail - aj->work);
+        } else {
+            sp->spatial = false;
+            sp->mid = partition(ctx->refs, j->begin, j->end, &sp->obs, sp->oaxis, sp->oplane, sp, false);
+            if (sp->mid == j->begin || sp->mid == j->end)
+                median_split(ctx, j->begin, j->end, &j->cb, sp);
+        }
+    }
+}
+
 /* Make the spatial splits the round v[0, m) chose, in place (in array
  * order: the round's nodes are, and so are the tasks and leaves around
  * them).  Each node is reordered and its crossing references cut
@@ -1311,20 +1359,17 @@ static bool apply_spatial(build_ctx *ctx, job *v, size_t m, job_list *tasks, ise
         if (!mem->g)
             return false;
     }
-    /* reorder; each node's crossing references get 3 work slots each
-     * (sp.mid and sp.cross_end: the crossing range, relative to begin) */
+    /* reorder each node (sp.mid and sp.cross_end: its crossing range,
+     * relative to begin), on the threads: the nodes are disjoint */
+    apply_job aj = {ctx, v, NULL};
+    isect__parallel_for(m, 1, ctx->threads, reorder_range, &aj);
+    /* each node's crossing references get 3 work slots each */
     size_t need = 0;
-    for (size_t i = 0; i < m; i++) {
-        job *j = &v[i];
-        if (!j->sp.spatial)
-            continue;
-        size_t mb, me;
-        isect__spatial_partition(&j->sp.ss, &j->sp.ssp, ctx->refs + j->begin, j->end - j->begin, &mb, &me);
-        j->sp.mid = mb;
-        j->sp.cross_end = me;
-        j->sp.work = need;
-        need += 3 * (me - mb);
-    }
+    for (size_t i = 0; i < m; i++)
+        if (v[i].sp.spatial) {
+            v[i].sp.work = need;
+            need += 3 * (v[i].sp.cross_end - v[i].sp.mid);
+        }
     if (!mem->work || need > mem->work_cap) {
         isect__free(alloc, mem->work);
         need = need ? need : 1;
@@ -1333,29 +1378,18 @@ static bool apply_spatial(build_ctx *ctx, job *v, size_t m, job_list *tasks, ise
         if (!mem->work)
             return false;
     }
+    /* cut the crossing references, on the threads (each node in its own
+     * work slots) */
+    aj.work = mem->work;
+    isect__parallel_for(m, 1, ctx->threads, cut_range, &aj);
     size_t growth = 0, k = 0;
     for (size_t i = 0; i < m; i++) {
-        job *j = &v[i];
+        const job *j = &v[i];
         if (!j->sp.spatial)
             continue;
-        split *sp = &j->sp;
-        const size_t n = j->end - j->begin;
-        size_t nl, extra;
-        const isect_prim_ref *tail;
-        if (isect__spatial_cut(&sp->ss, &sp->ssp, ctx->refs + j->begin, n, sp->mid, sp->cross_end,
-                               mem->work + sp->work, &nl, &extra, &tail)) {
-            sp->mid = nl;
-            sp->extra = extra;
-            sp->tail = (size_t)(tail - mem->work);
-            growth += extra;
-            mem->g[k].end = j->end;
-            mem->g[k++].growth = growth;
-        } else {
-            sp->spatial = false;
-            sp->mid = partition(ctx->refs, j->begin, j->end, &sp->obs, sp->oaxis, sp->oplane, sp, false);
-            if (sp->mid == j->begin || sp->mid == j->end)
-                median_split(ctx, j->begin, j->end, &j->cb, sp);
-        }
+        growth += j->sp.extra;
+        mem->g[k].end = j->end;
+        mem->g[k++].growth = growth;
     }
     count = k;
     if (*used + growth > mem->refs_cap) {
