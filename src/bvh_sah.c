@@ -72,10 +72,12 @@
  * tries none in its subtree */
 #define SPATIAL_POOR_GAIN 1.03
 /* nodes of at least SPATIAL_SAMPLE_MIN references first estimate that gain
- * from every SPATIAL_SAMPLE_STEP-th reference, and bin them all only when
+ * from SPATIAL_SAMPLE_SIZE references, every step-th one (step at least
+ * SPATIAL_SAMPLE_STEP), and bin them all only when
  * the estimate passes */
 #define SPATIAL_SAMPLE_MIN ((size_t)8192)
 #define SPATIAL_SAMPLE_STEP 8
+#define SPATIAL_SAMPLE_SIZE ((size_t)4096)
 /* surface areas are computed in float when every extent of the node is at
  * most this (areas * counts stay far from FLT_MAX), otherwise in double */
 #define FLOAT_AREA_MAX 1e12f
@@ -714,9 +716,10 @@ static bool try_spatial(const build_ctx *ctx, const binset *bins, const bin_setu
          * against the node's object split (optimistic: the sample's pieces
          * bound less than all of them would) */
         isect__spatial_bins_clear(&sb);
-        isect__spatial_bin(&ss, ctx->refs, begin, end, SPATIAL_SAMPLE_STEP, &sb);
+        const size_t step = n / SPATIAL_SAMPLE_SIZE > SPATIAL_SAMPLE_STEP ? n / SPATIAL_SAMPLE_SIZE : SPATIAL_SAMPLE_STEP;
+        isect__spatial_bin(&ss, ctx->refs, begin, end, step, &sb);
         const isect_spatial_split es = isect__spatial_sweep(&ss, &sb);
-        if (es.axis < 0 || !(es.cost * SPATIAL_SAMPLE_STEP * SPATIAL_POOR_GAIN <= best->cost)) {
+        if (es.axis < 0 || !(es.cost * (double)step * SPATIAL_POOR_GAIN <= best->cost)) {
             sp->spatial_poor = true;
             return false;
         }
