@@ -28,9 +28,9 @@
  * references (16 384, or primitives / 16 in smaller scenes), on one thread
  * too, and each of those nodes may be cut spatially when the object split's
  * children overlap by a quarter of its surface area or more.  A sample of
- * every 8th reference estimates the gain first and picks the one axis
- * binned in full; a node whose spatial split gains less than 3% tries none
- * below it.  So scenes of small, evenly sized triangles (bunny, dragon)
+ * about 4096 of its references (every 8th at least) estimates the gain
+ * first; only past it are all of them binned, on every axis; a node whose
+ * spatial split gains less than 3% tries none below it.  So scenes of small, evenly sized triangles (bunny, dragon)
  * bin no spatial split at all, and Crytek Sponza, whose floors and walls
  * cross every object split, gets them in its top five levels (2.0% more
  * references).  A round's spatial splits are made after its object splits,
