@@ -19,7 +19,8 @@
  * them on all threads, a larger round splits its nodes in parallel (each by
  * one thread).  The subtrees below the threshold are independent tasks,
  * largest first, each writing into its own reserved range of the one node
- * array, which is then compacted.  Workers never allocate.  The tree is the
+ * array, which is then compacted (on one thread: one after another, each
+ * right after the last).  Workers never allocate.  The tree is the
  * same for every thread count: a split depends only on the node's
  * references (bin merges are min/max and sums).
  *
