@@ -169,7 +169,13 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
  * it — the BVH would miss what the scan hits (found by tests/fuzz).  The
  * boxes the BVH is built on are padded by 8 ulps of each triangle's largest
  * coordinate; the BVH's relative slab margin covers the ray origin's share
- * of the error.  The scene's reported bounds stay exact.
+ * of the error.  The scene's reported bounds stay exact.  A padded bound
+ * past +-FLT_MAX is +-inf, not clamped to +-FLT_MAX: a triangle with a
+ * corner at FLT_MAX can be hit at a point whose exact coordinate is a hair
+ * beyond it, and a box ending at FLT_MAX cut that hit off (found by
+ * fuzz_scene: the box's entry came out as -0 on that axis, and a hit at
+ * t = -1e-38 culled the box holding the one at t = -0.65).  The builders
+ * take infinite boxes as they take infinite user boxes.
  */
 #if !defined(__SSE2__) /* the SSE2 triangle_ref below pads three axes at a time */
 static inline void pad_triangle_ref(isect_prim_ref *r)
@@ -179,8 +185,8 @@ static inline void pad_triangle_ref(isect_prim_ref *r)
         m = isect__maxf(m, isect__maxf(fabsf(r->lo[k]), fabsf(r->hi[k])));
     const float pad = m * 0x1p-21f;
     for (int k = 0; k < 3; k++) {
-        r->lo[k] = isect__maxf(r->lo[k] - pad, -FLT_MAX);
-        r->hi[k] = isect__minf(r->hi[k] + pad, FLT_MAX);
+        r->lo[k] = r->lo[k] - pad;
+        r->hi[k] = r->hi[k] + pad;
     }
 }
 #endif
@@ -258,8 +264,8 @@ static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, ise
         m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));
         m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
         const __m128 e = _mm_mul_ps(m, _mm_set1_ps(0x1p-21f));
-        l = _mm_max_ps(_mm_sub_ps(l, e), _mm_set1_ps(-FLT_MAX));
-        h = _mm_min_ps(_mm_add_ps(h, e), _mm_set1_ps(FLT_MAX));
+        l = _mm_sub_ps(l, e);
+        h = _mm_add_ps(h, e);
     }
     /* each 16-byte store's lane 3 lands on an id, which the caller writes next */
     _mm_storeu_ps(r->lo, l);
