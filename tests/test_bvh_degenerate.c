@@ -521,6 +521,78 @@ static void diff_every_kernel(const tscene *t, const answers *ref, const isect_r
         unsetenv("ISECT_KERNEL");
 }
 
+/* Triangles with corners at FLT_MAX (fuzz_scene's input, robustness fix
+ * 14): a hit on one of them can lie a hair beyond FLT_MAX, so the padded
+ * triangle boxes must reach +-inf there rather than stop at +-FLT_MAX.
+ * The fuzzer's scene (18 vertices, 91 triangles) and ray, and rays from
+ * and towards the float limit; binary traversal, every wide kernel and
+ * quality, against the scan. */
+static void test_triangles_at_float_limit(tu_rng *rng)
+{
+    const float M = FLT_MAX;
+    static const float verts[] = {
+        M, -0x1.8p+2f, 0x1.8p+1f,
+        M, -0x1.ep+1f, -0x1p+3f,
+        -0x1.fp+2f, -0x1p+3f, -0x1p+3f,
+        -0x1.9p+2f, M, M,
+        M, M, M,
+        M, M, M,
+        M, M, 0x1.16c2p-133f,
+        0x1p-126f, 0x1.3p+2f, M,
+        M, M, 0x1.ep+2f,
+        M, M, -0x1.3p+2f,
+        M, M, M,
+        M, -0x1p+0f, M,
+        M, M, 0x1p-126f,
+        0x1.3p+2f, M, M,
+        M, -0x1p+3f, -0x1.ap+2f,
+        M, M, M,
+        M, M, M,
+        0x1.8p-1f, -0x1.cp+2f, 0x1.8p+1f,
+    };
+    static const uint32_t idx[] = {
+        1, 9, 9, 9, 9, 10, 4, 8, 1, 8, 0, 14, 14, 6, 8, 8, 11, 13, 16, 10, 9, 0, 5, 0,
+        5, 3, 14, 1, 11, 11, 11, 4, 5, 12, 2, 5, 13, 7, 0, 11, 5, 0, 7, 0, 11, 5, 0, 8,
+        8, 11, 16, 7, 3, 0, 1, 15, 4, 3, 0, 13, 10, 8, 14, 10, 17, 5, 15, 3, 1, 17, 5, 16,
+        3, 3, 7, 7, 5, 6, 7, 12, 8, 7, 12, 2, 16, 8, 1, 0, 13, 12, 10, 6, 1, 13, 16, 10,
+        5, 15, 1, 0, 5, 13, 6, 1, 9, 13, 10, 9, 7, 5, 15, 6, 4, 4, 4, 4, 9, 4, 4, 4,
+        4, 0, 4, 2, 1, 1, 4, 14, 14, 14, 0, 14, 14, 0, 0, 14, 14, 0, 14, 0, 1, 2, 0, 2,
+        3, 11, 16, 4, 9, 11, 17, 12, 4, 4, 10, 4, 4, 9, 13, 6, 7, 0, 2, 16, 0, 14, 3, 4,
+        3, 7, 4, 4, 4, 9, 8, 13, 0, 11, 2, 6, 16, 4, 1, 2, 17, 4, 8, 15, 14, 8, 13, 0,
+        11, 2, 1, 4, 3, 2, 16, 6, 9, 17, 1, 11, 3, 7, 5, 14, 10, 4, 1, 5, 14, 8, 13, 7,
+        1, 2, 6, 1, 13, 1, 10, 4, 1, 16, 4, 7, 15, 4, 12, 12, 4, 16, 9, 14, 1, 3, 3, 3,
+        14, 2, 14, 3, 16, 3, 8, 13, 0, 11, 2, 6, 16, 4, 1, 2, 17, 4, 8, 15, 15, 8, 13, 0,
+        11, 2, 1, 4, 3, 7, 2, 16, 6,
+    };
+    tscene t = {0};
+    float *v;
+    uint32_t *ix;
+    ts_add_mesh(&t, 18, 91, &v, &ix);
+    memcpy(v, verts, sizeof verts);
+    memcpy(ix, idx, sizeof idx);
+    const size_t nr = 2000;
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    rays[0] = (isect_ray){{M, 0x1.ep+2f, M}, -0x1.2p+2f, {M, 0x1.dp+2f, -0x1.0000fep-53f}, INFINITY};
+    const float pick[] = {M, -M, 0x1.ep+2f, -1.0f, 1e38f, 0.0f};
+    for (size_t i = 1; i < nr; i++) {
+        isect_ray *r = &rays[i];
+        for (int k = 0; k < 3; k++) {
+            r->org[k] = pick[tu_next(rng) % 6];
+            r->dir[k] = (tu_next(rng) % 2) ? pick[tu_next(rng) % 6] : tu_range(rng, -1.0f, 1.0f);
+        }
+        r->tmin = (tu_next(rng) % 2) ? -0x1.2p+2f : 0.0f;
+        r->tmax = INFINITY;
+    }
+    compare_all(&t, rays, nr, "triangles at the float limit");
+    answers a = scan_answers(&t, rays, nr);
+    CHECK(a.hits[0].geom_id == 0 && a.hits[0].prim_id == 14); /* the fuzzer's ray hits its triangle */
+    const isect_build_quality qs[] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_FAST, ISECT_BUILD_HIGH};
+    diff_every_kernel(&t, &a, rays, qs, 3, "triangles at the float limit");
+    answers_free(&a);
+    free(rays);
+    ts_free(&t);
+}
+
 /* User boxes from +-FLT_MAX (or 1e38) to +-inf, and rays whose origin and
  * direction components are about 1e37: a box plane minus the origin then
  * exceeds FLT_MAX, which in a float slab test overflows to inf and culls
@@ -749,6 +821,7 @@ int main(void)
     test_huge_rays(&rng);
     test_spheres_at_float_limit(&rng);
     test_boxes_past_float_limit(&rng);
+    test_triangles_at_float_limit(&rng);
     test_minus_zero_hits(&rng);
     test_denormal_directions(&rng);
     test_far_triangles(&rng);
