@@ -115,6 +115,13 @@ static inline void bounds_of(const isect_prim_ref *refs, size_t begin, size_t en
     }
 }
 
+/* a reference's box, replaced by b (a clipped piece) */
+static inline void set_ref_box(isect_prim_ref *r, const bbox *b)
+{
+    memcpy(r->lo, b->lo, sizeof r->lo);
+    memcpy(r->hi, b->hi, sizeof r->hi);
+}
+
 static inline void set_box(isect_bvh_node *node, const bbox *b)
 {
     memcpy(node->lo, b->lo, sizeof node->lo);
@@ -177,6 +184,23 @@ size_t isect__bvh_sah_subtree(isect_prim_ref *refs, size_t n, const bbox *nb, co
  * box is conservative: see bvh_clip.c. */
 void isect__ref_corners(const isect_scene *s, const isect_prim_ref *r, double v[3][3]);
 bool isect__clip_box(const double v[3][3], int axis, double lo_s, double hi_s, const bbox *within, bbox *out);
+
+/* A spatial split at x_axis = s, for isect__cut_reference: the binned
+ * children's boxes lb, rb, their areas al, ar and counts nl, nr. */
+typedef struct isect_cut_plane {
+    int axis;
+    double s;
+    bbox lb, rb;
+    double al, ar, nl, nr;
+} isect_cut_plane;
+
+/* Where triangle reference x, whose box crosses plane p, goes: both sides,
+ * clipped (0: boxes *cl and *cr); one side, clipped, when nothing of the
+ * triangle is on the other (-2 left in *cl, 2 right in *cr); or one side
+ * whole (-1 left, 1 right) when that costs the binned children less (the
+ * unsplitting of Stich et al. 2009). */
+int isect__cut_reference(const isect_scene *s, const isect_prim_ref *x, const isect_cut_plane *p, bbox *cl,
+                         bbox *cr);
 
 isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
                                      size_t count, unsigned threads, bool leaf_copies);

@@ -125,3 +125,32 @@ bool isect__clip_box(const double v[3][3], int axis, double lo_s, double hi_s, c
     return true;
 }
 
+
+int isect__cut_reference(const isect_scene *s, const isect_prim_ref *x, const isect_cut_plane *p, bbox *cl, bbox *cr)
+{
+    double v[3][3];
+    bbox xb;
+    isect__ref_corners(s, x, v);
+    memcpy(xb.lo, x->lo, sizeof xb.lo);
+    memcpy(xb.hi, x->hi, sizeof xb.hi);
+    const bool hl = isect__clip_box(v, p->axis, -INFINITY, p->s, &xb, cl);
+    const bool hr = isect__clip_box(v, p->axis, p->s, INFINITY, &xb, cr);
+    if (!hl && !hr)
+        return -1; /* cannot happen (the box holds the triangle); keep it whole */
+    if (!hr)
+        return -2;
+    if (!hl)
+        return 2;
+    /* unsplitting: whole to one side if that costs less */
+    bbox ul = p->lb, ur = p->rb;
+    box_union(&ul, &xb);
+    box_union(&ur, &xb);
+    const double c_split = p->al * p->nl + p->ar * p->nr;
+    const double c_left = box_area(&ul) * p->nl + p->ar * (p->nr - 1.0);
+    const double c_right = p->al * (p->nl - 1.0) + box_area(&ur) * p->nr;
+    if (c_left < c_split && c_left <= c_right)
+        return -1;
+    if (c_right < c_split)
+        return 1;
+    return 0;
+}

@@ -220,6 +220,19 @@ typedef struct par_bin_job {
     bool clamp;
 } par_bin_job;
 
+/* the references per chunk of a node of n binned on `threads` threads:
+ * about four chunks a thread, none below PAR_BIN_MIN / 4 references, at
+ * most PAR_BIN_CHUNKS of them */
+static size_t par_bin_chunk(size_t n, unsigned threads)
+{
+    size_t chunk = n / (4 * (size_t)threads);
+    if (chunk < PAR_BIN_MIN / 4)
+        chunk = PAR_BIN_MIN / 4;
+    if ((n + chunk - 1) / chunk > PAR_BIN_CHUNKS)
+        chunk = (n + PAR_BIN_CHUNKS - 1) / PAR_BIN_CHUNKS;
+    return chunk;
+}
+
 static void par_bin_range(void *ctx, size_t b, size_t e)
 {
     par_bin_job *job = ctx;
@@ -730,12 +743,7 @@ static bool try_spatial(const build_ctx *ctx, const binset *bins, const bin_setu
          * 2 of the top 6 nodes) */
     }
     if (parallel && ctx->par_sbins && n >= PAR_BIN_MIN && ctx->threads > 1) {
-        size_t chunk = n / (4 * (size_t)ctx->threads);
-        if (chunk < PAR_BIN_MIN / 4)
-            chunk = PAR_BIN_MIN / 4;
-        if ((n + chunk - 1) / chunk > PAR_BIN_CHUNKS)
-            chunk = (n + PAR_BIN_CHUNKS - 1) / PAR_BIN_CHUNKS;
-        const size_t chunks = (n + chunk - 1) / chunk;
+        const size_t chunk = par_bin_chunk(n, ctx->threads), chunks = (n + chunk - 1) / chunk;
         par_sbin_job pj = {ctx->refs, begin, chunk, &ss, ctx->par_sbins};
         isect__parallel_for(n, chunk, ctx->threads, par_sbin_range, &pj);
         isect__spatial_bins_clear(&sb);
@@ -810,12 +818,7 @@ static split do_split(const build_ctx *ctx, binset *bins, size_t begin, size_t e
     }
 
     if (parallel && ctx->par_bins && n >= PAR_BIN_MIN && ctx->threads > 1) {
-        size_t chunk = n / (4 * (size_t)ctx->threads);
-        if (chunk < PAR_BIN_MIN / 4)
-            chunk = PAR_BIN_MIN / 4;
-        if ((n + chunk - 1) / chunk > PAR_BIN_CHUNKS)
-            chunk = (n + PAR_BIN_CHUNKS - 1) / PAR_BIN_CHUNKS;
-        size_t chunks = (n + chunk - 1) / chunk;
+        const size_t chunk = par_bin_chunk(n, ctx->threads), chunks = (n + chunk - 1) / chunk;
         par_bin_job pj = {ctx->refs, begin, chunk, &bs, ctx->par_bins, clamp};
         isect__parallel_for(n, chunk, ctx->threads, par_bin_range, &pj);
         bins_clear(bins, nbins);

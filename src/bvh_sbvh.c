@@ -132,18 +132,6 @@ static bool is_triangle(const sbvh_ctx *c, const isect_prim_ref *r)
 static inline double dmin(double a, double b) { return a < b ? a : b; }
 static inline double dmax(double a, double b) { return a > b ? a : b; }
 
-static void ref_box(const isect_prim_ref *r, bbox *b)
-{
-    memcpy(b->lo, r->lo, sizeof b->lo);
-    memcpy(b->hi, r->hi, sizeof b->hi);
-}
-
-static void set_ref_box(isect_prim_ref *r, const bbox *b)
-{
-    memcpy(r->lo, b->lo, sizeof r->lo);
-    memcpy(r->hi, b->hi, sizeof r->hi);
-}
-
 /* centroid bin: the same double arithmetic for binning and partitioning */
 static unsigned obin_of(const isect_prim_ref *r, int a, double lo, double scale, unsigned nb)
 {
@@ -477,8 +465,8 @@ static bool do_spatial(sbvh_ctx *c, const isect_prim_ref *refs, size_t n, size_t
     const int a = sp->axis;
     const double s = sp->lo + (double)sp->plane * sp->w, inv = 1.0 / sp->w;
     /* the paper's unsplitting compares against the binned children */
-    const double al = box_area(&sp->lb), ar = box_area(&sp->rb);
-    const double nL = (double)sp->nl, nR = (double)sp->nr;
+    const isect_cut_plane cut = {a, s, sp->lb, sp->rb, box_area(&sp->lb), box_area(&sp->rb), (double)sp->nl,
+                                 (double)sp->nr};
     /* left grows up from scratch[0], right down from scratch[cap - 1]; the
      * budget test below keeps il + ir <= cap */
     isect_prim_ref *l = scratch, *r = scratch + cap - 1;
@@ -498,33 +486,7 @@ static bool do_spatial(sbvh_ctx *c, const isect_prim_ref *refs, size_t n, size_t
             } else if (k0 >= sp->plane) {
                 side = 1;
             } else {
-                double v[3][3];
-                bbox xb;
-                isect__ref_corners(c->s, x, v);
-                ref_box(x, &xb);
-                bool hl = isect__clip_box(v, a, -INFINITY, s, &xb, &lb);
-                bool hr = isect__clip_box(v, a, s, INFINITY, &xb, &rb);
-                if (!hl && !hr) {
-                    side = -1; /* cannot happen; keep it whole */
-                } else if (!hr) {
-                    side = -2; /* left, clipped */
-                } else if (!hl) {
-                    side = 2; /* right, clipped */
-                } else {
-                    /* unsplitting: whole to one side if that costs less */
-                    bbox ul = sp->lb, ur = sp->rb;
-                    box_union(&ul, &xb);
-                    box_union(&ur, &xb);
-                    double c_split = al * nL + ar * nR;
-                    double c_left = box_area(&ul) * nL + ar * (nR - 1.0);
-                    double c_right = al * (nL - 1.0) + box_area(&ur) * nR;
-                    if (c_left < c_split && c_left <= c_right)
-                        side = -1;
-                    else if (c_right < c_split)
-                        side = 1;
-                    else
-                        side = 0;
-                }
+                side = isect__cut_reference(c->s, x, &cut, &lb, &rb);
             }
         }
         if (side == 0 && il + ir + (n - i) + 1 > cap)

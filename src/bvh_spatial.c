@@ -237,12 +237,6 @@ isect_spatial_split isect__spatial_sweep(const isect_spatial_setup *ss, const is
     return best;
 }
 
-static void set_box_of(isect_prim_ref *r, const bbox *b)
-{
-    memcpy(r->lo, b->lo, sizeof r->lo);
-    memcpy(r->hi, b->hi, sizeof r->hi);
-}
-
 /* the slab a reference enters (its box's low end; a primitive kept whole:
  * its centroid's) and the one it leaves from, on axis a */
 static ALWAYS_INLINE void enter_leave(const isect_spatial_setup *ss, int a, const isect_prim_ref *x, int32_t *k0,
@@ -300,52 +294,27 @@ bool isect__spatial_cut(const isect_spatial_setup *ss, const isect_spatial_split
      * within rounding; any plane keeps the clipped boxes conservative */
     const double s = (double)ss->lo[a] + (double)sp->plane * (double)ss->w[a];
     /* unsplitting compares against the binned children (Stich et al. 2009, 4.3) */
-    const double al = box_area(&sp->lb), ar = box_area(&sp->rb);
-    const double NL = (double)sp->nl, NR = (double)sp->nr;
+    const isect_cut_plane cut = {a, s, sp->lb, sp->rb, box_area(&sp->lb), box_area(&sp->rb), (double)sp->nl,
+                                 (double)sp->nr};
     const size_t k = me - mb;
     isect_prim_ref *in = work, *left = work + k, *right = work + 2 * k;
     size_t il = 0, ir = 0;
     memcpy(in, refs + mb, k * sizeof *in);
     for (size_t i = 0; i < k; i++) {
         const isect_prim_ref *x = &in[i];
-        double v[3][3];
-        bbox xb, cl, cr;
-        isect__ref_corners(ss->s, x, v);
-        memcpy(xb.lo, x->lo, sizeof xb.lo);
-        memcpy(xb.hi, x->hi, sizeof xb.hi);
-        const bool hl = isect__clip_box(v, a, -INFINITY, s, &xb, &cl);
-        const bool hr = isect__clip_box(v, a, s, INFINITY, &xb, &cr);
-        int side; /* -1 left, 1 right, 0 both (clipped), -2 / 2 one side, clipped */
-        if (!hl && !hr) {
-            side = -1; /* cannot happen (the box holds the triangle); keep it whole */
-        } else if (!hr) {
-            side = -2;
-        } else if (!hl) {
-            side = 2;
-        } else {
-            bbox ul = sp->lb, ur = sp->rb;
-            box_union(&ul, &xb);
-            box_union(&ur, &xb);
-            const double c_split = al * NL + ar * NR;
-            const double c_left = box_area(&ul) * NL + ar * (NR - 1.0);
-            const double c_right = al * (NL - 1.0) + box_area(&ur) * NR;
-            if (c_left < c_split && c_left <= c_right)
-                side = -1;
-            else if (c_right < c_split)
-                side = 1;
-            else
-                side = 0;
-        }
+        bbox cl, cr;
+        /* -1 left, 1 right, 0 both (clipped), -2 / 2 one side, clipped */
+        const int side = isect__cut_reference(ss->s, x, &cut, &cl, &cr);
         if (side <= 0) {
             left[il] = *x;
             if (side == 0 || side == -2)
-                set_box_of(&left[il], &cl);
+                set_ref_box(&left[il], &cl);
             il++;
         }
         if (side >= 0) {
             right[ir] = *x;
             if (side == 0 || side == 2)
-                set_box_of(&right[ir], &cr);
+                set_ref_box(&right[ir], &cr);
             ir++;
         }
     }
