@@ -504,4 +504,14 @@ static inline isect_build_options scan_opts(void)
     return o;
 }
 
+/* the reference scan's answers to rays on scene t */
+static inline answers scan_answers(const tscene *t, const isect_ray *rays, size_t n)
+{
+    isect_build_options so = scan_opts();
+    isect_scene *ref = ts_build(t, &so);
+    answers a = answers_of(ref, rays, n);
+    isect_scene_release(ref);
+    return a;
+}
+
 #endif

@@ -28,15 +28,6 @@ static double now(void)
 }
 
 /* The scan's answers to rays on t. */
-static answers scan_answers(const tscene *t, const isect_ray *rays, size_t n)
-{
-    isect_build_options so = scan_opts();
-    isect_scene *ref = ts_build(t, &so);
-    answers a = answers_of(ref, rays, n);
-    isect_scene_release(ref);
-    return a;
-}
-
 /* scan + BVH (default and a second variant), validator, compare */
 static void compare_all(const tscene *t, const isect_ray *rays, size_t n, const char *name)
 {

@@ -144,16 +144,30 @@ static void gen_plane_rays(tu_rng *rng, isect_ray *rays, size_t n, const tscene 
     }
 }
 
+/* rays[0, n) for scene t, a third each: random (origins inside the scene
+ * too), from cameras around it, and along its grid planes; returns the
+ * scene's statistics (the scan's) */
+static isect_scene_stats mixed_rays(tu_rng *rng, const tscene *t, isect_ray *rays, size_t n)
+{
+    isect_build_options so = scan_opts();
+    isect_scene *scan = ts_build(t, &so);
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(scan, &st));
+    isect_scene_release(scan);
+    const size_t third = n / 3;
+    gen_random_rays(rng, &st, rays, third);
+    gen_camera_rays(rng, &st, rays + third, third);
+    gen_plane_rays(rng, rays + 2 * third, n - 2 * third, t);
+    return st;
+}
+
 static size_t valid_count(const isect_scene_stats *st) { return st->primitive_count - st->invalid_primitive_count; }
 
 /* HIGH on scene t: both trees validated, every kernel and the binary
  * traversal against the scan on the rays; returns the reference count */
 static size_t check_scene(const char *name, const tscene *t, const isect_ray *rays, size_t n)
 {
-    isect_build_options so = scan_opts();
-    isect_scene *scan = ts_build(t, &so);
-    answers ref = answers_of(scan, rays, n);
-    isect_scene_release(scan);
+    answers ref = scan_answers(t, rays, n);
     size_t refs = 0;
     const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
     int variants = 1;
@@ -224,15 +238,7 @@ static void test_scenes(tu_rng *rng, bool every_node)
             name = "grid + soup + nested spheres";
             break;
         }
-        isect_build_options so = scan_opts();
-        isect_scene *scan = ts_build(&t, &so);
-        isect_scene_stats st;
-        CHECK_OK(isect_scene_get_stats(scan, &st));
-        isect_scene_release(scan);
-        const size_t third = nrays / 3;
-        gen_random_rays(rng, &st, rays, third); /* origins inside the scene too */
-        gen_camera_rays(rng, &st, rays + third, third);
-        gen_plane_rays(rng, rays + 2 * third, nrays - 2 * third, &t);
+        const isect_scene_stats st = mixed_rays(rng, &t, rays, nrays);
         size_t refs = check_scene(name, &t, rays, nrays);
         /* long diagonal triangles: spatial splits must duplicate some
          * references (about 3% at ISECT_TEST_SCALE 0.25, 6% at 1) */
@@ -617,10 +623,7 @@ static bool same_subtree(const struct isect_bvh *x, uint32_t i, const struct ise
  * parallel binning of big nodes); returns the reference count */
 static size_t check_default(const char *name, const tscene *t, const isect_ray *rays, size_t n)
 {
-    isect_build_options so = scan_opts();
-    isect_scene *scan = ts_build(t, &so);
-    answers ref = answers_of(scan, rays, n);
-    isect_scene_release(scan);
+    answers ref = scan_answers(t, rays, n);
     use_binary_traversal(true);
     isect_build_options o = default_opts(0.0f, 1);
     isect_scene *one = ts_build(t, &o);
@@ -685,15 +688,7 @@ static void test_default_spatial(tu_rng *rng)
             name = "axis grid + diagonal";
             break;
         }
-        isect_build_options so = scan_opts();
-        isect_scene *scan = ts_build(&t, &so);
-        isect_scene_stats st;
-        CHECK_OK(isect_scene_get_stats(scan, &st));
-        isect_scene_release(scan);
-        const size_t third = nrays / 3;
-        gen_random_rays(rng, &st, rays, third);
-        gen_camera_rays(rng, &st, rays + third, third);
-        gen_plane_rays(rng, rays + 2 * third, nrays - 2 * third, &t);
+        const isect_scene_stats st = mixed_rays(rng, &t, rays, nrays);
         const size_t refs = check_default(name, &t, rays, nrays);
         /* the floors and walls: the top's spatial splits must cut them */
         if (kind <= 2)
