@@ -370,6 +370,55 @@ push_hit_children(const isect_node8 *n, int i, unsigned mask, __m256 tn, stack_e
     return cur;
 }
 
+/*
+ * The hit's completion from lane l of its block: isect__triangle_complete
+ * (triangles.c) in vector form, with the same operations in the same order
+ * (float normal, then the ray/plane distance in double, accumulated from
+ * 0.0 lane by lane, clamped to the prepared interval), so the same bits;
+ * 122 scalar instructions per hit there (callgrind), about a fifth of a
+ * primary ray's.  ray is the prepared ray (isect__prepare_ray), whose
+ * interval is already within +-FLT_MAX.
+ */
+static inline void simd_complete(const isect_block8 *bl, int l, const isect_ray *ray, isect_hit *hit)
+{
+    const float *v = &bl->v[0][0][l]; /* corner c, axis k at v[8 (3 c + k)] */
+    const __m128 a = _mm_setr_ps(v[0], v[8], v[16], 0.0f);
+    const __m128 b = _mm_setr_ps(v[24], v[32], v[40], 0.0f);
+    const __m128 c = _mm_setr_ps(v[48], v[56], v[64], 0.0f);
+#define YZX(x) _mm_shuffle_ps(x, x, _MM_SHUFFLE(3, 0, 2, 1))
+#define ZXY(x) _mm_shuffle_ps(x, x, _MM_SHUFFLE(3, 1, 0, 2))
+    const __m128 e1 = _mm_sub_ps(b, a), e2 = _mm_sub_ps(c, a);
+    const __m128 ng = _mm_sub_ps(_mm_mul_ps(YZX(e1), ZXY(e2)), _mm_mul_ps(ZXY(e1), YZX(e2)));
+#undef YZX
+#undef ZXY
+    _mm_storel_pi((__m64 *)hit->ng, ng);
+    _mm_store_ss(&hit->ng[2], _mm_movehl_ps(ng, ng));
+    const __m256d A = _mm256_cvtps_pd(a), B = _mm256_cvtps_pd(b), C = _mm256_cvtps_pd(c);
+    const __m256d d1 = _mm256_sub_pd(B, A), d2 = _mm256_sub_pd(C, A);
+#define YZX(x) _mm256_permute4x64_pd(x, _MM_SHUFFLE(3, 0, 2, 1))
+#define ZXY(x) _mm256_permute4x64_pd(x, _MM_SHUFFLE(3, 1, 0, 2))
+    const __m256d n = _mm256_sub_pd(_mm256_mul_pd(YZX(d1), ZXY(d2)), _mm256_mul_pd(ZXY(d1), YZX(d2)));
+#undef YZX
+#undef ZXY
+    const __m256d O = _mm256_cvtps_pd(_mm_setr_ps(ray->org[0], ray->org[1], ray->org[2], 0.0f));
+    const __m256d D = _mm256_cvtps_pd(_mm_setr_ps(ray->dir[0], ray->dir[1], ray->dir[2], 0.0f));
+    const __m256d pn = _mm256_mul_pd(_mm256_sub_pd(A, O), n), pd = _mm256_mul_pd(D, n);
+    /* the scalar loop's sums: ((0.0 + x0) + x1) + x2 (the 0.0 turns a -0 first term into +0) */
+    const __m128d pn01 = _mm256_castpd256_pd128(pn), pn23 = _mm256_extractf128_pd(pn, 1);
+    const __m128d pd01 = _mm256_castpd256_pd128(pd), pd23 = _mm256_extractf128_pd(pd, 1);
+    const double num = ((0.0 + _mm_cvtsd_f64(pn01)) + _mm_cvtsd_f64(_mm_unpackhi_pd(pn01, pn01))) + _mm_cvtsd_f64(pn23);
+    const double den = ((0.0 + _mm_cvtsd_f64(pd01)) + _mm_cvtsd_f64(_mm_unpackhi_pd(pd01, pd01))) + _mm_cvtsd_f64(pd23);
+    if (den == 0.0)
+        return; /* the ray lies in the plane: keep the watertight t */
+    double t = num / den;
+    const double lo = ray->tmin, hi = ray->tmax;
+    if (!(t >= lo))
+        t = lo;
+    if (!(t <= hi))
+        t = hi;
+    hit->t = (float)t;
+}
+
 static inline __attribute__((always_inline)) bool
 intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray q,
                isect_hit *best, const bool fast)
@@ -416,7 +465,7 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
     }
     if (!src.block)
         return false;
-    isect__complete_from_block(src.block, src.lane, &r->ray, best);
+    simd_complete(src.block, src.lane, &r->ray, best);
     return true;
 }
 

@@ -1,9 +1,10 @@
 /*
  * test_wide_kernels.c — every traversal kernel this CPU can run (scalar,
  * AVX2, AVX-512), forced one by one through ISECT_KERNEL, against the
- * reference scan: the same geom_id, prim_id and t, u, v bits for closest
- * hits, the same answer for any-hit, on random scenes of several kinds and
- * distributions, with random rays, rays aimed exactly at vertices and edge
+ * reference scan: the same hit record, byte for byte (geom_id, prim_id,
+ * t, u, v, the normal), for closest hits, the same answer for any-hit, on
+ * random scenes of several kinds and distributions, with random rays, rays
+ * aimed exactly at vertices and edge
  * points (which exercise the double-precision fallback of the watertight
  * test), axis-parallel rays and camera rays; and on a shared mesh.
  */
@@ -239,9 +240,8 @@ static long compare_scene(const char *label, const scene_data *d, const scene_da
             CHECK_OK(isect_occluded(s, rays, got_occ, nrays, 0));
             long bad = 0;
             for (size_t i = 0; i < nrays; i++) {
-                bool same = ref[i].geom_id == got[i].geom_id && ref[i].prim_id == got[i].prim_id &&
-                            memcmp(&ref[i].t, &got[i].t, 4) == 0 && memcmp(&ref[i].u, &got[i].u, 4) == 0 &&
-                            memcmp(&ref[i].v, &got[i].v, 4) == 0 && ref_occ[i] == got_occ[i];
+                /* the whole record: t, u, v, the normal, the ids */
+                bool same = memcmp(&ref[i], &got[i], sizeof ref[i]) == 0 && ref_occ[i] == got_occ[i];
                 if (!same && bad++ < 3)
                     fprintf(stderr,
                             "%s kernel %s quality %d ray %zu: scan (%u,%u,t=%.9g) bvh (%u,%u,t=%.9g) occ %d/%d\n",
