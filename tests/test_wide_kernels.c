@@ -4,9 +4,9 @@
  * reference scan: the same hit record, byte for byte (geom_id, prim_id,
  * t, u, v, the normal), for closest hits, the same answer for any-hit, on
  * random scenes of several kinds and distributions, with random rays, rays
- * aimed exactly at vertices and edge
- * points (which exercise the double-precision fallback of the watertight
- * test), axis-parallel rays and camera rays; and on a shared mesh.
+ * aimed exactly at vertices and edge points (which exercise the
+ * double-precision fallback of the watertight test), axis-parallel rays and
+ * camera rays; and on a shared mesh.
  */
 #define _POSIX_C_SOURCE 200809L /* setenv */
 #include "testutil.h"
