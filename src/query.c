@@ -24,16 +24,20 @@ static void intersect_one(const isect_scene *s, const isect_ray *ray, isect_hit 
 {
     isect_ray_prep r;
     isect__set_miss(hit);
-    if (!isect__prepare_ray(ray, &r))
-        return;
-    hit->t = r.ray.tmax; /* the prepared (finite) end of the segment */
     bool completed = false;
-    if (s->wide)
-        completed = s->kernel->intersect(s, s->wide, &r, hit);
-    else if (s->options.accel == ISECT_ACCEL_SCAN)
-        isect__scan_intersect(s, &r, hit);
-    else
-        isect__bvh_intersect(s, &r, hit);
+    if (s->wide && s->kernel->intersect_ray) {
+        completed = s->kernel->intersect_ray(s, s->wide, ray, hit);
+    } else {
+        if (!isect__prepare_ray(ray, &r))
+            return;
+        hit->t = r.ray.tmax; /* the prepared (finite) end of the segment */
+        if (s->wide)
+            completed = s->kernel->intersect(s, s->wide, &r, hit);
+        else if (s->options.accel == ISECT_ACCEL_SCAN)
+            isect__scan_intersect(s, &r, hit);
+        else
+            isect__bvh_intersect(s, &r, hit);
+    }
     if (hit->geom_id == ISECT_INVALID_ID) {
         hit->t = INFINITY;
         return;
@@ -46,6 +50,8 @@ static void intersect_one(const isect_scene *s, const isect_ray *ray, isect_hit 
 
 static bool occluded_one(const isect_scene *s, const isect_ray *ray)
 {
+    if (s->wide && s->kernel->occluded_ray)
+        return s->kernel->occluded_ray(s, s->wide, ray);
     isect_ray_prep r;
     if (!isect__prepare_ray(ray, &r))
         return false;

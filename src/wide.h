@@ -112,6 +112,12 @@ typedef struct isect_wide_kernel {
     bool (*intersect)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
                       isect_hit *best);
     bool (*occluded)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r);
+    /* The same from the caller's ray, prepared by the kernel itself (NULL:
+     * the caller prepares it with isect__prepare_ray and calls the above).
+     * *hit is a miss on entry; a ray isect__prepare_ray rejects leaves it
+     * one (and is not occluded). */
+    bool (*intersect_ray)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray, isect_hit *hit);
+    bool (*occluded_ray)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray);
 } isect_wide_kernel;
 
 extern const isect_wide_kernel isect__wide_kernel_scalar;

@@ -38,7 +38,13 @@ static inline __m256 lane(__m128 v, int a)
     return _mm256_permutevar8x32_ps(_mm256_castps128_ps256(v), _mm256_set1_epi32(a));
 }
 
-static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *w, simd_ray *q)
+/* The per-ray constants from the prepared ray's origin o and direction d
+ * (lanes 0-2; lane 3 of o is 0, of d 1), tmin and its axes kx, ky, kz, in
+ * registers; org (the origin's floats) and r's shear are read again for the
+ * broadcasts (one load each). */
+static inline __attribute__((always_inline)) void simd_ray_init_v(__m128 o, __m128 d, const float *org, float tmin,
+                                                                  int kx, int ky, int kz, const isect_ray_prep *r,
+                                                                  const isect_wide_bvh *w, simd_ray *q)
 {
     /*
      * The fast box test computes a slab distance with one FMA,
@@ -60,12 +66,7 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
      */
     const float k = 0x1p-21f;
     /* The three axes at once, lane by lane the same float operations as
-     * the scalar expressions in the comments (lane 3 is unused).  The ray
-     * is read element by element: r was just written by
-     * isect__prepare_ray, and a 16-byte load across its separate stores
-     * would wait for them to retire (no store-to-load forwarding). */
-    const __m128 o = _mm_setr_ps(r->ray.org[0], r->ray.org[1], r->ray.org[2], 0.0f);
-    const __m128 d = _mm_setr_ps(r->ray.dir[0], r->ray.dir[1], r->ray.dir[2], 1.0f);
+     * the scalar expressions in the comments (lane 3 is unused). */
     const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), d);              /* 1 / dir */
     const __m128 oi = _mm_mul_ps(o, inv);                              /* org * inv */
     const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
@@ -84,7 +85,7 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
     const int finite = _mm_movemask_ps(_mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)),
                                                   _mm_cmplt_ps(_mm_and_ps(o, abs_mask), big)));
     const int neg = _mm_movemask_ps(inv); /* signbit(inv) per axis */
-    q->fast = r->ray.tmin >= 0.0f && w->max_abs < 1e18f && (finite & 7) == 7;
+    q->fast = tmin >= 0.0f && w->max_abs < 1e18f && (finite & 7) == 7;
     /* the quick form of leaf_test_may_overflow's bound (wide.h) */
     const int near = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(o, abs_mask), _mm_set1_ps(ISECT_LEAF_SAFE_ORIGIN)));
     q->check_overflow = (near & 7) != 7 || !(fabsf(r->Sz) <= w->leaf_sz_limit);
@@ -109,15 +110,75 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
         q->inv_d[1] = _mm256_permute4x64_pd(inv_d, 0x55);
         q->inv_d[2] = _mm256_permute4x64_pd(inv_d, 0xAA);
     }
-    q->offx = 32L * r->kx;
-    q->offy = 32L * r->ky;
-    q->offz = 32L * r->kz;
-    q->okx = _mm256_set1_ps(r->ray.org[r->kx]);
-    q->oky = _mm256_set1_ps(r->ray.org[r->ky]);
-    q->okz = _mm256_set1_ps(r->ray.org[r->kz]);
+    q->offx = 32L * kx;
+    q->offy = 32L * ky;
+    q->offz = 32L * kz;
+    q->okx = _mm256_set1_ps(org[kx]);
+    q->oky = _mm256_set1_ps(org[ky]);
+    q->okz = _mm256_set1_ps(org[kz]);
     q->Sx = _mm256_set1_ps(r->Sx);
     q->Sy = _mm256_set1_ps(r->Sy);
     q->Sz = _mm256_set1_ps(r->Sz);
+}
+
+/* The constants of a ray already prepared by isect__prepare_ray.  The ray
+ * is read element by element: r was just written, and a 16-byte load across
+ * its separate stores would wait for them to retire (no store-to-load
+ * forwarding). */
+static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *w, simd_ray *q)
+{
+    const __m128 o = _mm_setr_ps(r->ray.org[0], r->ray.org[1], r->ray.org[2], 0.0f);
+    const __m128 d = _mm_setr_ps(r->ray.dir[0], r->ray.dir[1], r->ray.dir[2], 1.0f);
+    simd_ray_init_v(o, d, r->ray.org, r->ray.tmin, r->kx, r->ky, r->kz, r, w, q);
+}
+
+/*
+ * isect__prepare_ray and simd_ray_init in one, for the kernels' entry from
+ * the caller's ray (intersect_ray, occluded_ray): the same decisions and
+ * the same bits in *r (every test of the ray's validity, the axes, the
+ * shear, the clamped interval), but each value loaded once and the checks
+ * done on vectors.  A ray's fixed cost was about 200 instructions of the
+ * ~750 a bunny primary ray took (callgrind), most rays there missing the
+ * mesh.  False when the ray can never hit (then *r and *q are unusable),
+ * exactly when isect__prepare_ray is false.
+ */
+static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray *ray, const isect_wide_bvh *w,
+                                                                 isect_ray_prep *r, simd_ray *q)
+{
+    /* element loads (the caller may just have written the ray) */
+    const float tmin = ray->tmin, tmax = ray->tmax;
+    const __m128 ot = _mm_setr_ps(ray->org[0], ray->org[1], ray->org[2], tmin);
+    const __m128 dt = _mm_setr_ps(ray->dir[0], ray->dir[1], ray->dir[2], tmax);
+    const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff)), flt_max = _mm_set1_ps(FLT_MAX);
+    const __m128 ad = _mm_and_ps(dt, abs_mask);
+    /* org and dir finite: |x| <= FLT_MAX fails for inf and NaN */
+    const int finite = _mm_movemask_ps(_mm_and_ps(_mm_cmple_ps(_mm_and_ps(ot, abs_mask), flt_max), _mm_cmple_ps(ad, flt_max)));
+    if ((finite & 7) != 7 || !(tmin <= tmax) || tmin == INFINITY || tmax == -INFINITY)
+        return false;
+    /* isect__prepare_ray's axis choice, on the same comparisons */
+    const float ax = _mm_cvtss_f32(ad), ay = _mm_cvtss_f32(_mm_movehdup_ps(ad)), az = _mm_cvtss_f32(_mm_movehl_ps(ad, ad));
+    const int x_max = (ax > ay) & (ax > az), y_max = !(ax > ay) & (ay > az);
+    const int kz = 2 - 2 * x_max - y_max;
+    const int kx = kz + 1 - 3 * (kz == 2), ky = kx + 1 - 3 * (kx == 2);
+    const float dkz = ray->dir[kz];
+    if (dkz == 0.0f)
+        return false; /* zero direction */
+    /* the prepared ray: the interval clamped to the finite floats (maxps and
+     * minps are isect__maxf and isect__minf; lanes 0-2 pass unchanged) */
+    _mm_storeu_ps(r->ray.org, _mm_max_ps(ot, _mm_setr_ps(-INFINITY, -INFINITY, -INFINITY, -FLT_MAX)));
+    _mm_storeu_ps(r->ray.dir, _mm_min_ps(dt, _mm_setr_ps(INFINITY, INFINITY, INFINITY, FLT_MAX)));
+    /* Sx = d[kx] / d[kz], Sy = d[ky] / d[kz], Sz = 1 / d[kz]: one division */
+    const __m128 S = _mm_div_ps(_mm_setr_ps(ray->dir[kx], ray->dir[ky], 1.0f, 1.0f), _mm_set1_ps(dkz));
+    r->kx = kx;
+    r->ky = ky;
+    r->kz = kz;
+    r->Sx = _mm_cvtss_f32(S);
+    r->Sy = _mm_cvtss_f32(_mm_movehdup_ps(S));
+    r->Sz = _mm_cvtss_f32(_mm_movehl_ps(S, S));
+    const __m128 o = _mm_blend_ps(ot, _mm_setzero_ps(), 8), d = _mm_blend_ps(dt, _mm_set1_ps(1.0f), 8);
+    /* tmin >= 0 (the fast box test's condition) is the same before and after the clamp */
+    simd_ray_init_v(o, d, ray->org, tmin, kx, ky, kz, r, w, q);
+    return true;
 }
 
 /* Bit i set when child box i meets [tmin, tmax]; tnear receives the
@@ -495,6 +556,22 @@ static inline bool leaf_test_may_overflow(const isect_ray_prep *r, const isect_w
     return !(m <= 1.5e12f && 48.0f * fabsf(r->Sz) * (m * m * m) <= 0.5f * FLT_MAX);
 }
 
+/* From the caller's ray (see isect_wide_kernel.intersect_ray): *hit is a
+ * miss on entry and stays one for a ray that can never hit. */
+static bool simd_intersect_ray(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray, isect_hit *hit)
+{
+    isect_ray_prep r;
+    simd_ray q;
+    if (!simd_ray_setup(ray, w, &r, &q))
+        return false;
+    hit->t = r.ray.tmax; /* the prepared (finite) end of the segment */
+    if (w->root == ISECT_CHILD_EMPTY)
+        return false;
+    if (__builtin_expect(q.check_overflow, 0) && leaf_test_may_overflow(&r, w))
+        return isect__wide_kernel_scalar.intersect(s, w, &r, hit);
+    return q.fast ? intersect_impl(s, w, &r, q, hit, true) : intersect_impl(s, w, &r, q, hit, false);
+}
+
 static bool simd_intersect(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
                            isect_hit *best)
 {
@@ -552,6 +629,17 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
     return false;
 }
 
+static bool simd_occluded_ray(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray)
+{
+    isect_ray_prep r;
+    simd_ray q;
+    if (!simd_ray_setup(ray, w, &r, &q) || w->root == ISECT_CHILD_EMPTY)
+        return false;
+    if (__builtin_expect(q.check_overflow, 0) && leaf_test_may_overflow(&r, w))
+        return isect__wide_kernel_scalar.occluded(s, w, &r);
+    return q.fast ? occluded_impl(s, w, &r, q, true) : occluded_impl(s, w, &r, q, false);
+}
+
 static bool simd_occluded(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r)
 {
     if (w->root == ISECT_CHILD_EMPTY)
@@ -563,4 +651,5 @@ static bool simd_occluded(const isect_scene *s, const isect_wide_bvh *w, const i
     return q.fast ? occluded_impl(s, w, r, q, true) : occluded_impl(s, w, r, q, false);
 }
 
-const isect_wide_kernel WIDE_KERNEL_SYMBOL = {WIDE_KERNEL_NAME, simd_intersect, simd_occluded};
+const isect_wide_kernel WIDE_KERNEL_SYMBOL = {WIDE_KERNEL_NAME, simd_intersect, simd_occluded, simd_intersect_ray,
+                                              simd_occluded_ray};

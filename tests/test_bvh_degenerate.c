@@ -795,6 +795,66 @@ static void test_far_triangles(tu_rng *rng)
     }
 }
 
+/* Rays of every kind isect__prepare_ray must sort: each of the eight
+ * fields NaN, +-inf, +-0, denormal, huge or ordinary, intervals reversed,
+ * empty, at +-inf or a single point, directions whose largest components
+ * tie (the axis choice), zero directions.  The SIMD kernels prepare the
+ * caller's ray themselves (simd_ray_setup): every kernel and quality must
+ * answer exactly as the scan, which goes through isect__prepare_ray. */
+static void test_ray_setup_cases(tu_rng *rng)
+{
+    tscene t = {0};
+    ts_grid(&t, 24, 1.0f, false);
+    ts_soup(&t, rng, 400, 0, 1.0f);
+    const float M = FLT_MAX, D = 0x1p-149f;
+    const float any[] = {NAN, INFINITY, -INFINITY, 0.0f, -0.0f, D, -D, M, -M, 1e30f, 0.5f, -0.25f, 1.0f, -1.0f};
+    const int na = (int)(sizeof any / sizeof any[0]);
+    size_t nr = tu_scaled(30000);
+    isect_ray *rays = malloc(nr * sizeof *rays);
+    for (size_t i = 0; i < nr; i++) {
+        isect_ray *r = &rays[i];
+        /* an ordinary ray at the mesh, then some fields replaced */
+        for (int k = 0; k < 3; k++) {
+            r->org[k] = tu_range(rng, -2.0f, 2.0f);
+            r->dir[k] = tu_range(rng, -0.5f, 0.5f) * 0.5f - 0.25f * r->org[k];
+        }
+        r->tmin = 0.0f;
+        r->tmax = INFINITY;
+        const unsigned kind = (unsigned)(tu_next(rng) % 6);
+        if (kind == 0) {
+            /* one to three fields from the palette */
+            for (int m = 1 + (int)(tu_next(rng) % 3); m > 0; m--) {
+                float *f = (float *)r + tu_next(rng) % 8;
+                *f = any[tu_next(rng) % na];
+            }
+        } else if (kind == 1) {
+            /* the interval from the palette */
+            r->tmin = any[tu_next(rng) % na];
+            r->tmax = any[tu_next(rng) % na];
+        } else if (kind == 2) {
+            /* ties between the largest direction components (and signs) */
+            const float m = tu_range(rng, 0.1f, 1.0f);
+            for (int k = 0; k < 3; k++)
+                r->dir[k] = (tu_next(rng) % 3 ? m : tu_range(rng, 0.0f, m)) * (tu_next(rng) % 2 ? 1.0f : -1.0f);
+        } else if (kind == 3) {
+            /* zero or denormal direction components */
+            for (int k = 0; k < 3; k++)
+                if (tu_next(rng) % 2)
+                    r->dir[k] = tu_next(rng) % 2 ? 0.0f : (tu_next(rng) % 2 ? D : -0.0f);
+        } else if (kind == 4) {
+            r->tmin = tu_range(rng, -1.0f, 2.0f);
+            r->tmax = tu_next(rng) % 2 ? r->tmin : tu_range(rng, -1.0f, 3.0f);
+        }
+    }
+    answers ref = scan_answers(&t, rays, nr);
+    static const isect_build_quality qs[3] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_FAST, ISECT_BUILD_HIGH};
+    diff_every_kernel(&t, &ref, rays, qs, 3, "ray setup cases");
+    CHECK(answers_hits(&ref) > nr / 20);
+    answers_free(&ref);
+    free(rays);
+    ts_free(&t);
+}
+
 int main(void)
 {
     tu_rng rng;
@@ -816,5 +876,6 @@ int main(void)
     test_minus_zero_hits(&rng);
     test_denormal_directions(&rng);
     test_far_triangles(&rng);
+    test_ray_setup_cases(&rng);
     return tu_finish("test_bvh_degenerate");
 }
