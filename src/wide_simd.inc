@@ -6,6 +6,7 @@
  */
 #include <float.h>
 #include <immintrin.h>
+#include <string.h>
 
 typedef struct stack_entry {
     uint32_t ref, aux;
@@ -18,8 +19,9 @@ typedef struct stack_entry {
 typedef struct simd_ray {
     __m256 org[3];     /* exact box test: origin */
     __m256d inv_d[3];  /* and 1/dir in double (finite for a denormal dir) */
-    int near_off[3];   /* float offset of the near plane array in a node */
-    int far_off[3];
+    /* float offsets in a node of the near plane arrays of x, y, z, then of
+     * the far ones */
+    int plane_off[6];
     /* the fast box test (see node_test_fast): t = b * inv' - oi' */
     __m256 inv_near[3], oi_near[3], inv_far[3], oi_far[3];
     bool fast;
@@ -31,6 +33,15 @@ typedef struct simd_ray {
      * three registers, not nine (fewer spills in the traversal loop) */
     long offx, offy, offz;
 } simd_ray;
+
+/* plane_off by the direction's sign bits (bit a: axis a
+ * negative): the lo row of axis a is at 16 a, the hi row at 16 a + 8. */
+#define PLANE_OFFSETS(m) \
+    {16 * 0 + 8 * ((m) & 1), 16 * 1 + 8 * ((m) >> 1 & 1), 16 * 2 + 8 * ((m) >> 2 & 1), \
+     16 * 0 + 8 - 8 * ((m) & 1), 16 * 1 + 8 - 8 * ((m) >> 1 & 1), 16 * 2 + 8 - 8 * ((m) >> 2 & 1)}
+static const int plane_offsets[8][6] = {PLANE_OFFSETS(0), PLANE_OFFSETS(1), PLANE_OFFSETS(2), PLANE_OFFSETS(3),
+                                        PLANE_OFFSETS(4), PLANE_OFFSETS(5), PLANE_OFFSETS(6), PLANE_OFFSETS(7)};
+#undef PLANE_OFFSETS
 
 /* Lane a of v in all eight lanes. */
 static inline __m256 lane(__m128 v, int a)
@@ -89,12 +100,12 @@ static inline __attribute__((always_inline)) void simd_ray_init_v(__m128 o, __m1
     /* the quick form of leaf_test_may_overflow's bound (wide.h) */
     const int near = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(o, abs_mask), _mm_set1_ps(ISECT_LEAF_SAFE_ORIGIN)));
     q->check_overflow = (near & 7) != 7 || !(fabsf(r->Sz) <= w->leaf_sz_limit);
+    /* the near and far plane arrays of each axis: hi first where the
+     * direction is negative; a table by the three sign bits, not a choice
+     * (gcc made a branch of the choice for x, mispredicted on incoherent
+     * rays) nor the arithmetic (about 25 instructions a ray) */
+    memcpy(q->plane_off, plane_offsets[neg & 7], sizeof q->plane_off);
     for (int a = 0; a < 3; a++) {
-        /* arithmetic, not a choice: gcc made a branch of the choice for
-         * x, mispredicted on incoherent rays */
-        const int hi_first = (neg >> a) & 1;
-        q->near_off[a] = 16 * a + 8 * hi_first;
-        q->far_off[a] = 16 * a + 8 - 8 * hi_first;
         q->org[a] = lane(c[0], a);
         q->inv_near[a] = lane(c[1], a);
         q->oi_near[a] = lane(c[2], a);
@@ -198,7 +209,7 @@ static inline unsigned node_test(const isect_node8 *n, const simd_ray *q, __m256
     __m256d tnear[2] = {lo4(tmin), hi4(tmin)}, tfar[2] = {lo4(tmax), hi4(tmax)};
     for (int a = 0; a < 3; a++) {
         const __m256d o = lo4(q->org[a]), inv = q->inv_d[a]; /* broadcasts */
-        const __m256 nb = _mm256_load_ps(base + q->near_off[a]), fb = _mm256_load_ps(base + q->far_off[a]);
+        const __m256 nb = _mm256_load_ps(base + q->plane_off[a]), fb = _mm256_load_ps(base + q->plane_off[3 + a]);
         const __m256d tn[2] = {_mm256_mul_pd(_mm256_sub_pd(lo4(nb), o), inv), _mm256_mul_pd(_mm256_sub_pd(hi4(nb), o), inv)};
         const __m256d tf[2] = {_mm256_mul_pd(_mm256_sub_pd(lo4(fb), o), inv), _mm256_mul_pd(_mm256_sub_pd(hi4(fb), o), inv)};
         for (int h = 0; h < 2; h++) {
@@ -228,8 +239,8 @@ static inline unsigned node_test_fast(const isect_node8 *n, const simd_ray *q, _
     const float *base = (const float *)n;
     __m256 tn[3], tf[3];
     for (int a = 0; a < 3; a++) {
-        tn[a] = _mm256_fmsub_ps(_mm256_load_ps(base + q->near_off[a]), q->inv_near[a], q->oi_near[a]);
-        tf[a] = _mm256_fmsub_ps(_mm256_load_ps(base + q->far_off[a]), q->inv_far[a], q->oi_far[a]);
+        tn[a] = _mm256_fmsub_ps(_mm256_load_ps(base + q->plane_off[a]), q->inv_near[a], q->oi_near[a]);
+        tf[a] = _mm256_fmsub_ps(_mm256_load_ps(base + q->plane_off[3 + a]), q->inv_far[a], q->oi_far[a]);
     }
     __m256 tnear = _mm256_max_ps(_mm256_max_ps(tn[0], tn[1]), _mm256_max_ps(tn[2], tmin));
     __m256 tfar = _mm256_min_ps(_mm256_min_ps(tf[0], tf[1]), _mm256_min_ps(tf[2], tmax));
