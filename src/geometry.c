@@ -65,14 +65,6 @@ bool isect__prim_occluded(const isect_geometry *g, uint32_t prim, const isect_ra
     return false;
 }
 
-void isect__set_miss(isect_hit *hit)
-{
-    hit->t = INFINITY;
-    hit->u = hit->v = 0.0f;
-    hit->ng[0] = hit->ng[1] = hit->ng[2] = 0.0f;
-    hit->geom_id = hit->prim_id = hit->inst_id = ISECT_INVALID_ID;
-}
-
 void isect__finish_hit(const isect_geometry *g, const isect_ray *ray, isect_hit *hit)
 {
     hit->inst_id = ISECT_INVALID_ID;

@@ -223,8 +223,14 @@ void isect__sphere_finish(const isect_geometry *g, const isect_ray *ray, isect_h
  * Traversal kernels store only t, u, v and ids. */
 void isect__finish_hit(const isect_geometry *g, const isect_ray *ray, isect_hit *hit);
 
-/* A miss record. */
-void isect__set_miss(isect_hit *hit);
+/* A miss record (inline: every query starts with one). */
+static inline void isect__set_miss(isect_hit *hit)
+{
+    hit->t = INFINITY;
+    hit->u = hit->v = 0.0f;
+    hit->ng[0] = hit->ng[1] = hit->ng[2] = 0.0f;
+    hit->geom_id = hit->prim_id = hit->inst_id = ISECT_INVALID_ID;
+}
 
 /* ------------------------------------------------------------ scene */
 
