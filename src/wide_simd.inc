@@ -19,9 +19,9 @@ typedef struct stack_entry {
 typedef struct simd_ray {
     __m256 org[3];     /* exact box test: origin */
     __m256d inv_d[3];  /* and 1/dir in double (finite for a denormal dir) */
-    /* float offsets in a node of the near plane arrays of x, y, z, then of
-     * the far ones */
-    int plane_off[6];
+    /* byte offsets in a node of the near plane arrays of x, y, z, then of
+     * the far ones (long: the addressing needs no widening) */
+    long plane_off[6];
     /* the fast box test (see node_test_fast): t = b * inv' - oi' */
     __m256 inv_near[3], oi_near[3], inv_far[3], oi_far[3];
     bool fast;
@@ -34,12 +34,12 @@ typedef struct simd_ray {
     long offx, offy, offz;
 } simd_ray;
 
-/* plane_off by the direction's sign bits (bit a: axis a
- * negative): the lo row of axis a is at 16 a, the hi row at 16 a + 8. */
+/* plane_off by the direction's sign bits (bit a: axis a negative): the lo
+ * row of axis a is at byte 64 a, the hi row at 64 a + 32. */
 #define PLANE_OFFSETS(m) \
-    {16 * 0 + 8 * ((m) & 1), 16 * 1 + 8 * ((m) >> 1 & 1), 16 * 2 + 8 * ((m) >> 2 & 1), \
-     16 * 0 + 8 - 8 * ((m) & 1), 16 * 1 + 8 - 8 * ((m) >> 1 & 1), 16 * 2 + 8 - 8 * ((m) >> 2 & 1)}
-static const int plane_offsets[8][6] = {PLANE_OFFSETS(0), PLANE_OFFSETS(1), PLANE_OFFSETS(2), PLANE_OFFSETS(3),
+    {64 * 0 + 32 * ((m) & 1), 64 * 1 + 32 * ((m) >> 1 & 1), 64 * 2 + 32 * ((m) >> 2 & 1), \
+     64 * 0 + 32 - 32 * ((m) & 1), 64 * 1 + 32 - 32 * ((m) >> 1 & 1), 64 * 2 + 32 - 32 * ((m) >> 2 & 1)}
+static const long plane_offsets[8][6] = {PLANE_OFFSETS(0), PLANE_OFFSETS(1), PLANE_OFFSETS(2), PLANE_OFFSETS(3),
                                         PLANE_OFFSETS(4), PLANE_OFFSETS(5), PLANE_OFFSETS(6), PLANE_OFFSETS(7)};
 #undef PLANE_OFFSETS
 
@@ -156,7 +156,9 @@ static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *
 static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray *ray, const isect_wide_bvh *w,
                                                                  isect_ray_prep *r, simd_ray *q)
 {
-    /* element loads (the caller may just have written the ray) */
+    /* (gcc reads these as two 16-byte loads: a ray the caller has just
+     * written field by field then waits for its stores to reach the cache,
+     * there being no store-to-load forwarding across them) */
     const float tmin = ray->tmin, tmax = ray->tmax;
     const __m128 ot = _mm_setr_ps(ray->org[0], ray->org[1], ray->org[2], tmin);
     const __m128 dt = _mm_setr_ps(ray->dir[0], ray->dir[1], ray->dir[2], tmax);
@@ -205,11 +207,12 @@ static inline __m256d hi4(__m256 v) { return _mm256_cvtps_pd(_mm256_extractf128_
 static inline unsigned node_test(const isect_node8 *n, const simd_ray *q, __m256 tmin, __m256 tmax,
                                  __m256 *tnear_out)
 {
-    const float *base = (const float *)n;
+    const char *base = (const char *)n;
     __m256d tnear[2] = {lo4(tmin), hi4(tmin)}, tfar[2] = {lo4(tmax), hi4(tmax)};
     for (int a = 0; a < 3; a++) {
         const __m256d o = lo4(q->org[a]), inv = q->inv_d[a]; /* broadcasts */
-        const __m256 nb = _mm256_load_ps(base + q->plane_off[a]), fb = _mm256_load_ps(base + q->plane_off[3 + a]);
+        const __m256 nb = _mm256_load_ps((const float *)(base + q->plane_off[a]));
+        const __m256 fb = _mm256_load_ps((const float *)(base + q->plane_off[3 + a]));
         const __m256d tn[2] = {_mm256_mul_pd(_mm256_sub_pd(lo4(nb), o), inv), _mm256_mul_pd(_mm256_sub_pd(hi4(nb), o), inv)};
         const __m256d tf[2] = {_mm256_mul_pd(_mm256_sub_pd(lo4(fb), o), inv), _mm256_mul_pd(_mm256_sub_pd(hi4(fb), o), inv)};
         for (int h = 0; h < 2; h++) {
@@ -236,11 +239,12 @@ static inline unsigned node_test(const isect_node8 *n, const simd_ray *q, __m256
 static inline unsigned node_test_fast(const isect_node8 *n, const simd_ray *q, __m256 tmin, __m256 tmax,
                                       __m256 *tnear_out)
 {
-    const float *base = (const float *)n;
+    const char *base = (const char *)n;
     __m256 tn[3], tf[3];
     for (int a = 0; a < 3; a++) {
-        tn[a] = _mm256_fmsub_ps(_mm256_load_ps(base + q->plane_off[a]), q->inv_near[a], q->oi_near[a]);
-        tf[a] = _mm256_fmsub_ps(_mm256_load_ps(base + q->plane_off[3 + a]), q->inv_far[a], q->oi_far[a]);
+        tn[a] = _mm256_fmsub_ps(_mm256_load_ps((const float *)(base + q->plane_off[a])), q->inv_near[a], q->oi_near[a]);
+        tf[a] = _mm256_fmsub_ps(_mm256_load_ps((const float *)(base + q->plane_off[3 + a])), q->inv_far[a],
+                                q->oi_far[a]);
     }
     __m256 tnear = _mm256_max_ps(_mm256_max_ps(tn[0], tn[1]), _mm256_max_ps(tn[2], tmin));
     __m256 tfar = _mm256_min_ps(_mm256_min_ps(tf[0], tf[1]), _mm256_min_ps(tf[2], tmax));
