@@ -1514,14 +1514,10 @@ static size_t spatial_min_of(const isect_scene *s, size_t count, size_t max_refs
     *all_triangles = all;
     if (max_refs <= count || !any)
         return 0;
-    const char *e = getenv("ISECT_SPATIAL_TOP_MIN");
-    if (e && *e >= '0' && *e <= '9') {
-        char *end;
-        unsigned long long v = strtoull(e, &end, 10);
-        if (*end == '\0')
-            return v > SIZE_MAX ? SIZE_MAX : (size_t)v;
-    }
-    size_t m = count / 16 < SPATIAL_TOP_MIN ? count / 16 : SPATIAL_TOP_MIN;
+    size_t m;
+    if (isect__env_size("ISECT_SPATIAL_TOP_MIN", &m))
+        return m;
+    m = count / 16 < SPATIAL_TOP_MIN ? count / 16 : SPATIAL_TOP_MIN;
     return m < SPATIAL_FLOOR ? SPATIAL_FLOOR : m;
 }
 

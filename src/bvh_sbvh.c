@@ -668,13 +668,9 @@ static void task_range(void *p, size_t begin, size_t end)
  * benchmarks (0: spatial splits are evaluated at every node). */
 static size_t binned_below(size_t count)
 {
-    const char *e = getenv("ISECT_SBVH_BINNED_BELOW");
-    if (e && *e >= '0' && *e <= '9') {
-        char *end;
-        unsigned long long v = strtoull(e, &end, 10);
-        if (*end == '\0')
-            return v > SIZE_MAX ? SIZE_MAX : (size_t)v;
-    }
+    size_t v;
+    if (isect__env_size("ISECT_SBVH_BINNED_BELOW", &v))
+        return v;
     return count / 64 < SBVH_BINNED_BELOW ? count / 64 : SBVH_BINNED_BELOW;
 }
 

@@ -164,6 +164,22 @@ typedef struct isect_ray_prep {
  * tmin > tmax); then *prep is unusable. */
 bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *prep);
 
+/* The watertight test's axes from |dir| (isect__prepare_ray and the SIMD
+ * kernels' own preparation, wide_simd.inc): kz = ax > ay ? (ax > az ? 0 : 2)
+ * : (ay > az ? 1 : 2), and kx, ky the next axes round, by arithmetic on the
+ * comparisons: for incoherent rays the branches a compiler makes of the
+ * nested choices were mispredicted about once a ray (callgrind
+ * --branch-sim). */
+static inline void isect__ray_axes(float ax, float ay, float az, int *kx, int *ky, int *kz)
+{
+    const int x_max = (ax > ay) & (ax > az), y_max = !(ax > ay) & (ay > az);
+    const int z = 2 - 2 * x_max - y_max;
+    const int x = z + 1 - 3 * (z == 2);
+    *kz = z;
+    *kx = x;
+    *ky = x + 1 - 3 * (x == 2);
+}
+
 /* ---------------------------------------------------- primitive tests */
 
 /*

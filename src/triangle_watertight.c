@@ -30,13 +30,8 @@ bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *p)
             return false;
     if (isnan(ray->tmin) || isnan(ray->tmax) || !(ray->tmin <= ray->tmax))
         return false;
-    const float ax = fabsf(d[0]), ay = fabsf(d[1]), az = fabsf(d[2]);
-    /* kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2), and kx, ky the
-     * next axes round, by arithmetic on the comparisons: for incoherent
-     * rays the branches a compiler makes of the nested choices were
-     * mispredicted about once a ray (callgrind --branch-sim) */
-    const int x_max = (ax > ay) & (ax > az), y_max = !(ax > ay) & (ay > az);
-    const int kz = 2 - 2 * x_max - y_max;
+    int kx, ky, kz;
+    isect__ray_axes(fabsf(d[0]), fabsf(d[1]), fabsf(d[2]), &kx, &ky, &kz);
     if (d[kz] == 0.0f)
         return false; /* zero direction */
     /* A hit always has a finite t.  Clamping the interval to the finite
@@ -48,7 +43,6 @@ bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *p)
     p->ray = *ray;
     p->ray.tmin = isect__maxf(ray->tmin, -FLT_MAX);
     p->ray.tmax = isect__minf(ray->tmax, FLT_MAX);
-    const int kx = kz + 1 - 3 * (kz == 2), ky = kx + 1 - 3 * (kx == 2);
     p->kz = kz;
     p->kx = kx;
     p->ky = ky;

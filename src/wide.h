@@ -106,7 +106,10 @@ isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *
 /* The kernels.  Each finds the same hit as the scan (same t bits, ids).
  * intersect returns true when it also completed the hit (a triangle: ng and
  * the refined t, from the leaf block's corners, which saves the caller a
- * trip to the index and vertex buffers); otherwise the caller finishes it. */
+ * trip to the index and vertex buffers); otherwise the caller finishes it.
+ * A kernel has either the entries from a prepared ray (the scalar one,
+ * which the SIMD kernels also call for rays they cannot take) or those
+ * from the caller's ray (the SIMD ones); the others are NULL. */
 typedef struct isect_wide_kernel {
     const char *name;
     bool (*intersect)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
@@ -115,7 +118,8 @@ typedef struct isect_wide_kernel {
     /* The same from the caller's ray, prepared by the kernel itself (NULL:
      * the caller prepares it with isect__prepare_ray and calls the above).
      * *hit is a miss on entry; a ray isect__prepare_ray rejects leaves it
-     * one (and is not occluded). */
+     * one (and is not occluded).  Available kernels are those with one of
+     * the two pairs. */
     bool (*intersect_ray)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray, isect_hit *hit);
     bool (*occluded_ray)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray);
 } isect_wide_kernel;

@@ -45,13 +45,13 @@ static void fill_kernel_list(void)
 {
     int n = 0;
     kernel_list[n++] = &isect__wide_kernel_scalar;
-    if (cpu_has_avx2() && isect__wide_kernel_avx2.intersect)
+    if (cpu_has_avx2() && isect__wide_kernel_avx2.intersect_ray)
         kernel_list[n++] = &isect__wide_kernel_avx2;
 #ifdef ISECT_HAVE_KERNEL_B
     if (cpu_has_avx512())
         kernel_list[n++] = &isect__wide_kernel_avx512b;
 #endif
-    if (cpu_has_avx512() && isect__wide_kernel_avx512.intersect)
+    if (cpu_has_avx512() && isect__wide_kernel_avx512.intersect_ray)
         kernel_list[n++] = &isect__wide_kernel_avx512;
     kernel_list[n] = NULL;
 }

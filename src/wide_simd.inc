@@ -53,7 +53,7 @@ static inline __m256 lane(__m128 v, int a)
  * (lanes 0-2; lane 3 of o is 0, of d 1), tmin and its axes kx, ky, kz, in
  * registers; org (the origin's floats) and r's shear are read again for the
  * broadcasts (one load each). */
-static inline __attribute__((always_inline)) void simd_ray_init_v(__m128 o, __m128 d, const float *org, float tmin,
+static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128 d, const float *org, float tmin,
                                                                   int kx, int ky, int kz, const isect_ray_prep *r,
                                                                   const isect_wide_bvh *w, simd_ray *q)
 {
@@ -132,20 +132,9 @@ static inline __attribute__((always_inline)) void simd_ray_init_v(__m128 o, __m1
     q->Sz = _mm256_set1_ps(r->Sz);
 }
 
-/* The constants of a ray already prepared by isect__prepare_ray.  The ray
- * is read element by element: r was just written, and a 16-byte load across
- * its separate stores would wait for them to retire (no store-to-load
- * forwarding). */
-static inline void simd_ray_init(const isect_ray_prep *r, const isect_wide_bvh *w, simd_ray *q)
-{
-    const __m128 o = _mm_setr_ps(r->ray.org[0], r->ray.org[1], r->ray.org[2], 0.0f);
-    const __m128 d = _mm_setr_ps(r->ray.dir[0], r->ray.dir[1], r->ray.dir[2], 1.0f);
-    simd_ray_init_v(o, d, r->ray.org, r->ray.tmin, r->kx, r->ky, r->kz, r, w, q);
-}
-
 /*
- * isect__prepare_ray and simd_ray_init in one, for the kernels' entry from
- * the caller's ray (intersect_ray, occluded_ray): the same decisions and
+ * isect__prepare_ray and simd_ray_init in one, the kernels' entry from the
+ * caller's ray (intersect_ray, occluded_ray): the same decisions and
  * the same bits in *r (every test of the ray's validity, the axes, the
  * shear, the clamped interval), but each value loaded once and the checks
  * done on vectors.  A ray's fixed cost was about 200 instructions of the
@@ -168,11 +157,9 @@ static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray
     const int finite = _mm_movemask_ps(_mm_and_ps(_mm_cmple_ps(_mm_and_ps(ot, abs_mask), flt_max), _mm_cmple_ps(ad, flt_max)));
     if ((finite & 7) != 7 || !(tmin <= tmax) || tmin == INFINITY || tmax == -INFINITY)
         return false;
-    /* isect__prepare_ray's axis choice, on the same comparisons */
-    const float ax = _mm_cvtss_f32(ad), ay = _mm_cvtss_f32(_mm_movehdup_ps(ad)), az = _mm_cvtss_f32(_mm_movehl_ps(ad, ad));
-    const int x_max = (ax > ay) & (ax > az), y_max = !(ax > ay) & (ay > az);
-    const int kz = 2 - 2 * x_max - y_max;
-    const int kx = kz + 1 - 3 * (kz == 2), ky = kx + 1 - 3 * (kx == 2);
+    int kx, ky, kz;
+    isect__ray_axes(_mm_cvtss_f32(ad), _mm_cvtss_f32(_mm_movehdup_ps(ad)), _mm_cvtss_f32(_mm_movehl_ps(ad, ad)), &kx,
+                    &ky, &kz);
     const float dkz = ray->dir[kz];
     if (dkz == 0.0f)
         return false; /* zero direction */
@@ -190,7 +177,7 @@ static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray
     r->Sz = _mm_cvtss_f32(_mm_movehl_ps(S, S));
     const __m128 o = _mm_blend_ps(ot, _mm_setzero_ps(), 8), d = _mm_blend_ps(dt, _mm_set1_ps(1.0f), 8);
     /* tmin >= 0 (the fast box test's condition) is the same before and after the clamp */
-    simd_ray_init_v(o, d, ray->org, tmin, kx, ky, kz, r, w, q);
+    simd_ray_init(o, d, ray->org, tmin, kx, ky, kz, r, w, q);
     return true;
 }
 
@@ -587,18 +574,6 @@ static bool simd_intersect_ray(const isect_scene *s, const isect_wide_bvh *w, co
     return q.fast ? intersect_impl(s, w, &r, q, hit, true) : intersect_impl(s, w, &r, q, hit, false);
 }
 
-static bool simd_intersect(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r,
-                           isect_hit *best)
-{
-    if (w->root == ISECT_CHILD_EMPTY)
-        return false;
-    simd_ray q;
-    simd_ray_init(r, w, &q);
-    if (__builtin_expect(q.check_overflow, 0) && leaf_test_may_overflow(r, w))
-        return isect__wide_kernel_scalar.intersect(s, w, r, best);
-    return q.fast ? intersect_impl(s, w, r, q, best, true) : intersect_impl(s, w, r, q, best, false);
-}
-
 static inline __attribute__((always_inline)) bool
 occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray q,
               const bool fast)
@@ -655,16 +630,6 @@ static bool simd_occluded_ray(const isect_scene *s, const isect_wide_bvh *w, con
     return q.fast ? occluded_impl(s, w, &r, q, true) : occluded_impl(s, w, &r, q, false);
 }
 
-static bool simd_occluded(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r)
-{
-    if (w->root == ISECT_CHILD_EMPTY)
-        return false;
-    simd_ray q;
-    simd_ray_init(r, w, &q);
-    if (__builtin_expect(q.check_overflow, 0) && leaf_test_may_overflow(r, w))
-        return isect__wide_kernel_scalar.occluded(s, w, r);
-    return q.fast ? occluded_impl(s, w, r, q, true) : occluded_impl(s, w, r, q, false);
-}
-
-const isect_wide_kernel WIDE_KERNEL_SYMBOL = {WIDE_KERNEL_NAME, simd_intersect, simd_occluded, simd_intersect_ray,
-                                              simd_occluded_ray};
+/* Only the entries from the caller's ray: query.c prepares a ray itself
+ * for a kernel without them (the scalar one), never for these. */
+const isect_wide_kernel WIDE_KERNEL_SYMBOL = {WIDE_KERNEL_NAME, NULL, NULL, simd_intersect_ray, simd_occluded_ray};
