@@ -24,13 +24,7 @@ sc=$1 set=$2
 shift 2
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-python3 - "$RAYS/$sc/$set.rays" "$tmp/sub.rays" <<'PY'
-import sys
-d = open(sys.argv[1], 'rb').read()
-n = len(d) // 32
-step = max(1, n // 50000)
-open(sys.argv[2], 'wb').write(b''.join(d[i * 32:(i + 1) * 32] for i in range(0, n, step))[:50000 * 32])
-PY
+python3 "$here/bench/subsample_rays.py" "$RAYS/$sc/$set.rays" "$tmp/sub.rays"
 nrays=$(( $(stat -c %s "$tmp/sub.rays") / 32 ))
 occ="" fn=intersect_range
 [ "$set" = shadow ] && { occ=--occluded; fn=occluded_range; }

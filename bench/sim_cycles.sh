@@ -21,16 +21,13 @@ sc=$1 set=$2
 shift 2
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-python3 - "$RAYS/$sc/$set.rays" "$tmp/sub.rays" <<'PY'
-import sys
-d = open(sys.argv[1], 'rb').read()
-n = len(d) // 32
-step = max(1, n // 50000)
-open(sys.argv[2], 'wb').write(b''.join(d[i * 32:(i + 1) * 32] for i in range(0, n, step))[:50000 * 32])
-PY
+python3 "$here/bench/subsample_rays.py" "$RAYS/$sc/$set.rays" "$tmp/sub.rays"
 nrays=$(( $(stat -c %s "$tmp/sub.rays") / 32 ))
-occ="" fn=simd_intersect
-[ "$set" = shadow ] && { occ=--occluded; fn=simd_occluded; }
+# the SIMD kernels' entries from the caller's ray: since acc69ca these include
+# the ray's preparation (isect__prepare_ray's work), which the counts of
+# earlier revisions (toggled on simd_intersect / simd_occluded) did not
+occ="" fn=simd_intersect_ray
+[ "$set" = shadow ] && { occ=--occluded; fn=simd_occluded_ray; }
 valgrind --tool=callgrind --cache-sim=yes --D1=49152,12,64 --LL=1048576,16,64 --toggle-collect=$fn \
   --callgrind-out-file="$tmp/cg.out" "$BIN/isect" trace "$SCN/$sc.obj.gz" --rays "$tmp/sub.rays" $occ \
   --repeat 1 "$@" >/dev/null 2>&1
