@@ -48,6 +48,7 @@
  */
 #include "bvh_spatial.h"
 
+#include <stdatomic.h>
 #include <stdlib.h>
 
 #define MAX_BINS 128
@@ -272,11 +273,38 @@ typedef struct job {
     bool no_spatial;    /* top rounds: an ancestor's spatial split gained too little */
     split sp;           /* top rounds: the split */
     isect_bvh_node root; /* task: the subtree root */
-    isect_bvh_node *out; /* task: its child pairs, out[l - 2] for local slot l */
-    size_t base;        /* task: global index of out[0] */
-    size_t used, cap;   /* task: local slots used and reserved (2 root and padding) */
+    /* task: where its next child pairs go: out[0 .. cap) are the slots of
+     * global index base .., used of them taken; on the build threads a
+     * chunk of the node pool (see node_pool), else a contiguous range */
+    isect_bvh_node *out;
+    size_t base, used, cap;
+    size_t chunk;       /* task on the pool: its current chunk */
     bool overflow;      /* task: more nodes than reserved (cannot happen) */
 } job;
+
+/*
+ * The subtree tasks' child pairs when they run on several threads.  Each
+ * task used to reserve room for its worst case (2 m - 2 slots for m
+ * references) and write the prefix it used, about a third of it; on 2 MiB
+ * pages every page of the array was then touched (dragon: 56 MB for 18 MB
+ * of nodes), and a page's first touch on this VM took 0.1 ms when the
+ * host had the memory at hand and 2-4 ms when it had not.  Now the tasks
+ * take chunks of NODE_CHUNK slots from one counter as they go, so only the
+ * chunks taken are touched, and the compaction closes the gap at the end
+ * of each task's last chunk.  Enough chunks: a task of m references needs
+ * at most ceil((2 m - 2) / NODE_CHUNK) of them.  The chunks' order is the
+ * order the tasks took them in, so the binary nodes' order in memory
+ * depends on timing; the tree does not (nor the wide tree collapsed from
+ * it, byte for byte: test_wide_kernels).
+ */
+#define NODE_CHUNK ((size_t)512)
+
+typedef struct node_pool {
+    isect_bvh_node *nodes; /* the whole array: chunk c is at first + c NODE_CHUNK */
+    size_t first, count;
+    atomic_size_t next; /* chunks taken */
+    size_t *fill;       /* per chunk: slots used (NODE_CHUNK but for a task's last one) */
+} node_pool;
 
 typedef struct job_list {
     job *v;
@@ -301,7 +329,31 @@ typedef struct build_ctx {
     size_t spatial_min;
     bool all_triangles;
     isect_spatial_bins *par_sbins; /* PAR_BIN_CHUNKS, or NULL */
+    node_pool *pool; /* the tasks' node chunks on several threads, or NULL */
 } build_ctx;
+
+/* A child pair for a node of task t: false only when out of room (cannot
+ * happen).  *slot: the pair's global index, *pair: its two nodes. */
+static bool task_pair(const build_ctx *ctx, job *t, uint32_t *slot, isect_bvh_node **pair)
+{
+    if (t->used + 2 > t->cap) {
+        node_pool *pool = ctx->pool;
+        if (!pool)
+            return false;
+        const size_t c = atomic_fetch_add_explicit(&pool->next, 1, memory_order_relaxed);
+        if (c >= pool->count)
+            return false;
+        t->chunk = c;
+        t->base = pool->first + c * NODE_CHUNK;
+        t->out = pool->nodes + t->base;
+        t->used = 0;
+        t->cap = NODE_CHUNK;
+    }
+    *slot = (uint32_t)(t->base + t->used);
+    *pair = t->out + t->used;
+    t->used += 2;
+    return true;
+}
 
 static bool list_push(const isect_allocator *alloc, job_list *l, const job *j)
 {
@@ -1017,7 +1069,9 @@ static void small_rec(const build_ctx *ctx, job *t, binset *bins, const small_tr
         double split_cost = area > 0.0 ? SAH_TRAV + SAH_ISECT * 2.0 * best.cost / area : SAH_TRAV + leaf_cost;
         leaf = leaf_cost <= split_cost;
     }
-    if (!leaf && t->used + 2 > t->cap) {
+    uint32_t slot = 0;
+    isect_bvh_node *pair = NULL;
+    if (!leaf && !task_pair(ctx, t, &slot, &pair)) {
         t->overflow = true; /* cannot happen: a subtree of m prims has at most m - 1 interior nodes */
         leaf = true;
     }
@@ -1052,12 +1106,10 @@ static void small_rec(const build_ctx *ctx, job *t, binset *bins, const small_tr
             nr += r;
         }
     }
-    const size_t l = t->used;
-    t->used += 2;
-    node->index = (uint32_t)(t->base + l - 2); /* global, compacted later */
+    node->index = slot; /* global, compacted later */
     node->count = 0;
-    small_rec(ctx, t, bins, st, &t->out[l - 2], lord, lmem, k, pos, level + 1);
-    small_rec(ctx, t, bins, st, &t->out[l - 1], rord, rmem, n - k, pos + k, level + 1);
+    small_rec(ctx, t, bins, st, &pair[0], lord, lmem, k, pos, level + 1);
+    small_rec(ctx, t, bins, st, &pair[1], rord, rmem, n - k, pos + k, level + 1);
 }
 
 /* The stable order of the finite keys c[0..n) (n <= SMALL_EXACT; c[n..]
@@ -1152,7 +1204,9 @@ static void build_rec(const build_ctx *ctx, job *t, binset *bins, isect_bvh_node
     }
     set_box(node, nb);
     split sp = do_split(ctx, bins, begin, end, nb, cb, level, false, 0);
-    if (!sp.leaf && t->used + 2 > t->cap) {
+    uint32_t slot = 0;
+    isect_bvh_node *pair = NULL;
+    if (!sp.leaf && !task_pair(ctx, t, &slot, &pair)) {
         t->overflow = true; /* cannot happen: a subtree of m prims has at most m - 1 interior nodes */
         sp.leaf = true;
     }
@@ -1161,12 +1215,10 @@ static void build_rec(const build_ctx *ctx, job *t, binset *bins, isect_bvh_node
         node->count = (uint32_t)(end - begin);
         return;
     }
-    const size_t l = t->used;
-    t->used += 2;
-    node->index = (uint32_t)(t->base + l - 2); /* global, compacted later */
+    node->index = slot; /* global, compacted later */
     node->count = 0;
-    build_rec(ctx, t, bins, &t->out[l - 2], begin, sp.mid, &sp.lb, &sp.lc, level + 1);
-    build_rec(ctx, t, bins, &t->out[l - 1], sp.mid, end, &sp.rb, &sp.rc, level + 1);
+    build_rec(ctx, t, bins, &pair[0], begin, sp.mid, &sp.lb, &sp.lc, level + 1);
+    build_rec(ctx, t, bins, &pair[1], sp.mid, end, &sp.rb, &sp.rc, level + 1);
 }
 
 typedef struct list_job {
@@ -1184,6 +1236,8 @@ static void task_range(void *p, size_t begin, size_t end)
     for (size_t i = begin; i < end; i++) {
         job *t = &lj->jobs[i];
         build_rec(lj->ctx, t, &bins, &t->root, t->begin, t->end, &t->nb, &t->cb, t->level);
+        if (lj->ctx->pool && t->cap)
+            lj->ctx->pool->fill[t->chunk] = t->used;
     }
 }
 
@@ -1225,11 +1279,10 @@ size_t isect__bvh_sah_subtree(isect_prim_ref *refs, size_t n, const bbox *nb, co
     memset(&t, 0, sizeof t);
     t.out = nodes;
     t.base = node_base;
-    t.used = 2;
     t.cap = 2 * n; /* at most n - 1 interior nodes: 2 n - 2 children */
     binset bins;
     build_rec(&ctx, &t, &bins, root, 0, n, nb, cb, level);
-    const size_t used = t.used - 2;
+    const size_t used = t.used;
     if (root->count)
         root->index += ref_base;
     for (size_t i = 0; i < used; i++)
@@ -1663,47 +1716,63 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     isect__free(alloc, frontier.v);
     isect__free(alloc, next.v);
 
-    /* one node array: the top nodes, then each task's reserved range of
-     * 2 m - 2 slots (its pairs; at most m - 1 interior nodes), largest first */
-    size_t total = top_used;
+    /* one node array: the top nodes, then the tasks' pairs (at most
+     * 2 m - 2 slots for a task of m references: at most m - 1 interior
+     * nodes), largest task first; on several threads in chunks (node_pool) */
+    size_t total = top_used, chunks = 0;
+    node_pool pool;
+    memset(&pool, 0, sizeof pool);
     if (ok) {
         qsort(tasks.v, tasks.n, sizeof *tasks.v, cmp_task_size);
         for (size_t i = 0; i < tasks.n; i++) {
-            job *t = &tasks.v[i];
-            t->base = total;
-            t->used = 2;
-            t->cap = 2 * (t->end - t->begin);
-            total += t->cap - 2;
+            const size_t slots = 2 * (tasks.v[i].end - tasks.v[i].begin) - 2;
+            chunks += (slots + NODE_CHUNK - 1) / NODE_CHUNK;
         }
+        total += chunks * NODE_CHUNK; /* >= the sum of the slots */
         nodes = isect__alloc_array(alloc, total, sizeof *nodes);
         prims = leaf_copies ? isect__alloc_array(alloc, used, sizeof *prims) : NULL;
         ok = nodes && (!leaf_copies || prims);
     }
-    if (ok && ctx.threads == 1) {
+    const bool chunked = ctx.threads > 1 && tasks.n > 1;
+    if (ok && chunked) {
+        pool.fill = isect__alloc_array(alloc, chunks + 1, sizeof *pool.fill);
+        ok = pool.fill != NULL;
+    }
+    if (ok && !chunked) {
         /* one after the other: each task's nodes right after the last
-         * one's, so the array is written as one prefix.  (Reserved ranges
-         * used in part touch every page of the array: Crytek Sponza's
-         * spatial top made 28 tasks, and the kernel clearing the huge pages
-         * of their unused parts cost ~18 ms of a 1-thread build.) */
+         * one's, so the array is written as one prefix */
         list_job lj = {&ctx, tasks.v};
         size_t at = top_used;
         for (size_t i = 0; i < tasks.n; i++) {
             job *t = &tasks.v[i];
             t->base = at;
             t->out = nodes + at;
+            t->used = 0;
+            t->cap = total - at;
             task_range(&lj, i, i + 1);
-            at += t->used - 2;
+            at += t->used;
             ok &= !t->overflow;
         }
+        pool.next = 0;
+        pool.first = at; /* the end of the nodes */
     } else if (ok) {
+        pool.nodes = nodes;
+        pool.first = top_used;
+        pool.count = chunks;
+        atomic_init(&pool.next, 0);
+        for (size_t c = 0; c < chunks; c++)
+            pool.fill[c] = NODE_CHUNK;
         for (size_t i = 0; i < tasks.n; i++)
-            tasks.v[i].out = nodes + tasks.v[i].base;
+            tasks.v[i].used = tasks.v[i].cap = 0; /* no chunk yet */
+        ctx.pool = &pool;
         list_job lj = {&ctx, tasks.v};
         isect__parallel_for(tasks.n, 1, ctx.threads, task_range, &lj);
+        ctx.pool = NULL;
         for (size_t i = 0; i < tasks.n; i++)
             ok &= !tasks.v[i].overflow;
     }
     if (!ok) {
+        isect__free(alloc, pool.fill);
         isect__free(alloc, nodes);
         isect__free(alloc, prims);
         isect__free(alloc, top);
@@ -1713,27 +1782,45 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
     }
 
-    /* compact: each task's used slots move down behind the previous ones
-     * (dst <= src, so an ascending copy is safe), their child indices with them */
     memcpy(nodes, top, top_used * sizeof *nodes);
     isect__free(alloc, top);
-    size_t pos = top_used;
-    for (size_t i = 0; i < tasks.n; i++) {
-        const job *t = &tasks.v[i];
-        const size_t delta = t->base - pos, m = t->used - 2;
-        isect_bvh_node root = t->root;
-        if (!root.count)
-            root.index -= (uint32_t)delta;
-        nodes[t->slot] = root;
-        if (delta) {
+    size_t pos = chunked ? top_used : pool.first;
+    if (chunked) {
+        /* compact: each chunk taken moves down behind the ones before it
+         * (dst <= src, so an ascending copy is safe), its child indices
+         * with them; pool.fill becomes each chunk's shift first (a child's
+         * chunk comes after its parent's, so every shift is needed before
+         * its chunk is reached) */
+        const size_t taken = atomic_load_explicit(&pool.next, memory_order_relaxed);
+        size_t *shift = pool.fill, gap = 0;
+        for (size_t c = 0; c < taken; c++) {
+            const size_t f = shift[c];
+            shift[c] = gap;
+            gap += NODE_CHUNK - f;
+        }
+        shift[taken] = gap;
+#define REMAP(i) ((i) - (uint32_t)shift[((i) - top_used) / NODE_CHUNK])
+        for (size_t c = 0; c < taken; c++) {
+            const size_t src = top_used + c * NODE_CHUNK, m = NODE_CHUNK - (shift[c + 1] - shift[c]);
             for (size_t l = 0; l < m; l++) {
-                isect_bvh_node nd = nodes[t->base + l];
+                isect_bvh_node nd = nodes[src + l];
                 if (!nd.count)
-                    nd.index -= (uint32_t)delta;
+                    nd.index = REMAP(nd.index);
                 nodes[pos + l] = nd;
             }
+            pos += m;
         }
-        pos += m;
+        for (size_t i = 0; i < tasks.n; i++) {
+            isect_bvh_node root = tasks.v[i].root;
+            if (!root.count)
+                root.index = REMAP(root.index);
+            nodes[tasks.v[i].slot] = root;
+        }
+#undef REMAP
+        isect__free(alloc, pool.fill);
+    } else {
+        for (size_t i = 0; i < tasks.n; i++)
+            nodes[tasks.v[i].slot] = tasks.v[i].root;
     }
     isect__free(alloc, tasks.v);
     return isect__bvh_finish(s, bvh, ctx.refs, used, nodes, pos, prims, ctx.threads);
