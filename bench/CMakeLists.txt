@@ -15,3 +15,7 @@ target_link_libraries(width_compare PRIVATE isect_static ZLIB::ZLIB m)
 target_compile_definitions(width_compare PRIVATE _GNU_SOURCE)
 target_compile_options(width_compare PRIVATE -mavx2)
 set_target_properties(width_compare PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+# memops_probe: each CPU's load/store speed against its arithmetic latency
+# (the shared VMs' slower state, BENCHMARKS.md "Per-ray overhead").
+add_executable(memops_probe ${CMAKE_CURRENT_SOURCE_DIR}/memops_probe.c)
+set_target_properties(memops_probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
