@@ -164,8 +164,9 @@ typedef struct isect_ray_prep {
  * tmin > tmax); then *prep is unusable. */
 bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *prep);
 
-/* The watertight test's axes from |dir| (isect__prepare_ray and the SIMD
- * kernels' own preparation, wide_simd.inc): kz = ax > ay ? (ax > az ? 0 : 2)
+/* The watertight test's axes from |dir| (isect__prepare_ray; the SIMD
+ * kernels' own preparation in wide_simd.inc makes the same choice from a
+ * table): kz = ax > ay ? (ax > az ? 0 : 2)
  * : (ay > az ? 1 : 2), and kx, ky the next axes round, by arithmetic on the
  * comparisons: for incoherent rays the branches a compiler makes of the
  * nested choices were mispredicted about once a ray (callgrind
