@@ -332,6 +332,13 @@ typedef struct build_ctx {
     node_pool *pool; /* the tasks' node chunks on several threads, or NULL */
 } build_ctx;
 
+/* Slot i (a child pair's, on the pool) after the compaction: its chunk's
+ * shift is the room left unused in the chunks before it. */
+static inline uint32_t pool_remap(const size_t *shift, size_t first, uint32_t i)
+{
+    return i - (uint32_t)shift[(i - first) / NODE_CHUNK];
+}
+
 /* A child pair for a node of task t: false only when out of room (cannot
  * happen).  *slot: the pair's global index, *pair: its two nodes. */
 static bool task_pair(const build_ctx *ctx, job *t, uint32_t *slot, isect_bvh_node **pair)
@@ -1734,6 +1741,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         ok = nodes && (!leaf_copies || prims);
     }
     const bool chunked = ctx.threads > 1 && tasks.n > 1;
+    size_t end = top_used; /* the end of the nodes, once compacted */
     if (ok && chunked) {
         pool.fill = isect__alloc_array(alloc, chunks + 1, sizeof *pool.fill);
         ok = pool.fill != NULL;
@@ -1753,8 +1761,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
             at += t->used;
             ok &= !t->overflow;
         }
-        pool.next = 0;
-        pool.first = at; /* the end of the nodes */
+        end = at;
     } else if (ok) {
         pool.nodes = nodes;
         pool.first = top_used;
@@ -1784,14 +1791,14 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
 
     memcpy(nodes, top, top_used * sizeof *nodes);
     isect__free(alloc, top);
-    size_t pos = chunked ? top_used : pool.first;
     if (chunked) {
         /* compact: each chunk taken moves down behind the ones before it
          * (dst <= src, so an ascending copy is safe), its child indices
          * with them; pool.fill becomes each chunk's shift first (a child's
          * chunk comes after its parent's, so every shift is needed before
          * its chunk is reached) */
-        const size_t taken = atomic_load_explicit(&pool.next, memory_order_relaxed);
+        size_t taken = atomic_load_explicit(&pool.next, memory_order_relaxed);
+        taken = taken < chunks ? taken : chunks; /* (more only after an overflow) */
         size_t *shift = pool.fill, gap = 0;
         for (size_t c = 0; c < taken; c++) {
             const size_t f = shift[c];
@@ -1799,29 +1806,27 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
             gap += NODE_CHUNK - f;
         }
         shift[taken] = gap;
-#define REMAP(i) ((i) - (uint32_t)shift[((i) - top_used) / NODE_CHUNK])
         for (size_t c = 0; c < taken; c++) {
             const size_t src = top_used + c * NODE_CHUNK, m = NODE_CHUNK - (shift[c + 1] - shift[c]);
             for (size_t l = 0; l < m; l++) {
                 isect_bvh_node nd = nodes[src + l];
                 if (!nd.count)
-                    nd.index = REMAP(nd.index);
-                nodes[pos + l] = nd;
+                    nd.index = pool_remap(shift, top_used, nd.index);
+                nodes[end + l] = nd;
             }
-            pos += m;
+            end += m;
         }
         for (size_t i = 0; i < tasks.n; i++) {
             isect_bvh_node root = tasks.v[i].root;
             if (!root.count)
-                root.index = REMAP(root.index);
+                root.index = pool_remap(shift, top_used, root.index);
             nodes[tasks.v[i].slot] = root;
         }
-#undef REMAP
         isect__free(alloc, pool.fill);
     } else {
         for (size_t i = 0; i < tasks.n; i++)
             nodes[tasks.v[i].slot] = tasks.v[i].root;
     }
     isect__free(alloc, tasks.v);
-    return isect__bvh_finish(s, bvh, ctx.refs, used, nodes, pos, prims, ctx.threads);
+    return isect__bvh_finish(s, bvh, ctx.refs, used, nodes, end, prims, ctx.threads);
 }
