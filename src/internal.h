@@ -164,21 +164,27 @@ typedef struct isect_ray_prep {
  * tmin > tmax); then *prep is unusable. */
 bool isect__prepare_ray(const isect_ray *ray, isect_ray_prep *prep);
 
-/* The watertight test's axes from |dir| (isect__prepare_ray; the SIMD
- * kernels' own preparation in wide_simd.inc makes the same choice from a
- * table): kz = ax > ay ? (ax > az ? 0 : 2)
- * : (ay > az ? 1 : 2), and kx, ky the next axes round, by arithmetic on the
- * comparisons: for incoherent rays the branches a compiler makes of the
- * nested choices were mispredicted about once a ray (callgrind
- * --branch-sim). */
+/* The watertight test's axes from the comparisons of |dir|'s components,
+ * as the three bits of gt: bit 0 ax > ay, bit 1 ax > az, bit 2 ay > az.
+ * kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2): x where bits 0 and
+ * 1 are set, else y where bit 0 is clear and bit 2 set, else z; kx, ky the
+ * next axes round.  By table: for incoherent rays the branches a compiler
+ * makes of the nested choices were mispredicted about once a ray
+ * (callgrind --branch-sim), and gcc compiled even the arithmetic form into
+ * ~25 instructions with a branch on kz == 2.  The SIMD kernels make gt
+ * with one vector compare (wide_simd.inc). */
+static inline void isect__axes_from_bits(int gt, int *kx, int *ky, int *kz)
+{
+    static const uint8_t kx_of[8] = {0, 0, 0, 1, 2, 0, 2, 1}, ky_of[8] = {1, 1, 1, 2, 0, 1, 0, 2},
+                         kz_of[8] = {2, 2, 2, 0, 1, 2, 1, 0};
+    *kx = kx_of[gt & 7];
+    *ky = ky_of[gt & 7];
+    *kz = kz_of[gt & 7];
+}
+
 static inline void isect__ray_axes(float ax, float ay, float az, int *kx, int *ky, int *kz)
 {
-    const int x_max = (ax > ay) & (ax > az), y_max = !(ax > ay) & (ay > az);
-    const int z = 2 - 2 * x_max - y_max;
-    const int x = z + 1 - 3 * (z == 2);
-    *kz = z;
-    *kx = x;
-    *ky = x + 1 - 3 * (x == 2);
+    isect__axes_from_bits((ax > ay) | (ax > az) << 1 | (ay > az) << 2, kx, ky, kz);
 }
 
 /* ---------------------------------------------------- primitive tests */

@@ -157,15 +157,11 @@ static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray
     const int finite = _mm_movemask_ps(_mm_and_ps(_mm_cmple_ps(_mm_and_ps(ot, abs_mask), flt_max), _mm_cmple_ps(ad, flt_max)));
     if ((finite & 7) != 7 || !(tmin <= tmax) || tmin == INFINITY || tmax == -INFINITY)
         return false;
-    /* isect__ray_axes's choice from one compare: bit 0 ax > ay, bit 1
-     * ax > az, bit 2 ay > az; kz is x where bits 0 and 1 are set, else y
-     * where bit 0 is clear and bit 2 set, else z (the scalar function's
-     * compares and selects took ~25 instructions a ray) */
-    static const uint8_t kx_of[8] = {0, 0, 0, 1, 2, 0, 2, 1}, ky_of[8] = {1, 1, 1, 2, 0, 1, 0, 2},
-                         kz_of[8] = {2, 2, 2, 0, 1, 2, 1, 0};
-    const int gt = _mm_movemask_ps(_mm_cmpgt_ps(_mm_shuffle_ps(ad, ad, _MM_SHUFFLE(3, 1, 0, 0)),
-                                               _mm_shuffle_ps(ad, ad, _MM_SHUFFLE(3, 2, 2, 1)))) & 7;
-    const int kx = kx_of[gt], ky = ky_of[gt], kz = kz_of[gt];
+    /* the axes (isect__axes_from_bits): (ax, ax, ay) > (ay, az, az) in one compare */
+    int kx, ky, kz;
+    isect__axes_from_bits(_mm_movemask_ps(_mm_cmpgt_ps(_mm_shuffle_ps(ad, ad, _MM_SHUFFLE(3, 1, 0, 0)),
+                                                       _mm_shuffle_ps(ad, ad, _MM_SHUFFLE(3, 2, 2, 1)))),
+                          &kx, &ky, &kz);
     const float dkz = ray->dir[kz];
     if (dkz == 0.0f)
         return false; /* zero direction */

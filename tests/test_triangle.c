@@ -619,6 +619,33 @@ static void test_overflowing_float_steps(void)
     }
 }
 
+/* isect__ray_axes (a table, shared by every kernel, so the differential
+ * tests cannot see it wrong) against its definition: kz the largest |d|
+ * component, ties to the later axis except that x beats y only strictly
+ * (kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2)), kx, ky the next
+ * axes round; every order and tie of three magnitudes, and the prepared
+ * ray's axes and shear for each. */
+static void test_ray_axes(void)
+{
+    const float m[3] = {0.5f, 1.0f, 2.0f};
+    for (int i = 0; i < 27; i++) {
+        const float ax = m[i % 3], ay = m[i / 3 % 3], az = m[i / 9];
+        const int want_z = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
+        int kx, ky, kz;
+        isect__ray_axes(ax, ay, az, &kx, &ky, &kz);
+        CHECK_MSG(kz == want_z && kx == (want_z + 1) % 3 && ky == (want_z + 2) % 3,
+                  "axes of |d| = (%g, %g, %g): %d %d %d, want kz %d", ax, ay, az, kx, ky, kz, want_z);
+        for (int sign = 0; sign < 8; sign++) {
+            const isect_ray r = {{0.0f, 0.0f, 0.0f}, 0.0f,
+                                 {sign & 1 ? -ax : ax, sign & 2 ? -ay : ay, sign & 4 ? -az : az}, INFINITY};
+            isect_ray_prep p;
+            CHECK(isect__prepare_ray(&r, &p));
+            CHECK(p.kz == want_z && p.Sz == 1.0f / r.dir[want_z] &&
+                  p.Sx == r.dir[(want_z + 1) % 3] / r.dir[want_z] && p.Sy == r.dir[(want_z + 2) % 3] / r.dir[want_z]);
+        }
+    }
+}
+
 int main(void)
 {
     for (int a = 0; a < 2; a++) {
@@ -629,5 +656,6 @@ int main(void)
     }
     test_watertight_vs_cramer();
     test_overflowing_float_steps();
+    test_ray_axes();
     return tu_finish("test_triangle");
 }
