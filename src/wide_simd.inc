@@ -153,9 +153,16 @@ static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray
     const __m128 dt = _mm_setr_ps(ray->dir[0], ray->dir[1], ray->dir[2], tmax);
     const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff)), flt_max = _mm_set1_ps(FLT_MAX);
     const __m128 ad = _mm_and_ps(dt, abs_mask);
-    /* org and dir finite: |x| <= FLT_MAX fails for inf and NaN */
-    const int finite = _mm_movemask_ps(_mm_and_ps(_mm_cmple_ps(_mm_and_ps(ot, abs_mask), flt_max), _mm_cmple_ps(ad, flt_max)));
-    if ((finite & 7) != 7 || !(tmin <= tmax) || tmin == INFINITY || tmax == -INFINITY)
+    /* isect__prepare_ray's tests on two vectors: lanes 0-2 org and dir
+     * finite (|x| <= FLT_MAX fails for inf and NaN), lane 3 tmin <= tmax
+     * (false for a NaN), tmin < inf and tmax > -inf; and not a zero
+     * direction (isect__prepare_ray: its largest component is zero) */
+    const __m128 finite = _mm_and_ps(_mm_cmple_ps(_mm_and_ps(ot, abs_mask), flt_max), _mm_cmple_ps(ad, flt_max));
+    const __m128 interval = _mm_and_ps(_mm_and_ps(_mm_cmple_ps(ot, dt), _mm_cmplt_ps(ot, _mm_set1_ps(INFINITY))),
+                                       _mm_cmpgt_ps(dt, _mm_set1_ps(-INFINITY)));
+    const int valid = _mm_movemask_ps(_mm_blend_ps(finite, interval, 8));
+    const int nonzero = _mm_movemask_ps(_mm_cmpneq_ps(ad, _mm_setzero_ps())) & 7;
+    if ((valid != 15) | (nonzero == 0))
         return false;
     /* the axes (isect__axes_from_bits): (ax, ax, ay) > (ay, az, az) in one compare */
     int kx, ky, kz;
@@ -163,8 +170,6 @@ static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray
                                                        _mm_shuffle_ps(ad, ad, _MM_SHUFFLE(3, 2, 2, 1)))),
                           &kx, &ky, &kz);
     const float dkz = ray->dir[kz];
-    if (dkz == 0.0f)
-        return false; /* zero direction */
     /* the prepared ray: the interval clamped to the finite floats (maxps and
      * minps are isect__maxf and isect__minf; lanes 0-2 pass unchanged) */
     _mm_storeu_ps(r->ray.org, _mm_max_ps(ot, _mm_setr_ps(-INFINITY, -INFINITY, -INFINITY, -FLT_MAX)));
