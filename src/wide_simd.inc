@@ -50,12 +50,14 @@ static inline __m256 lane(__m128 v, int a)
 }
 
 /* The per-ray constants from the prepared ray's origin o and direction d
- * (lanes 0-2; lane 3 of o is 0, of d 1), tmin and its axes kx, ky, kz, in
- * registers; org (the origin's floats) and r's shear are read again for the
- * broadcasts (one load each). */
-static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128 d, const float *org, float tmin,
-                                                                  int kx, int ky, int kz, const isect_ray_prep *r,
-                                                                  const isect_wide_bvh *w, simd_ray *q)
+ * (lanes 0-2; lane 3 of o is 0, of d 1), ot (the origin and tmin), the
+ * shear S (Sx, Sy, Sz, Sz) and the axes kx, ky, kz, in registers; org (the
+ * origin's floats) and r's shear are read again for the broadcasts (one
+ * load each). */
+static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128 d, __m128 ot, __m128 S,
+                                                                  const float *org, int kx, int ky, int kz,
+                                                                  const isect_ray_prep *r, const isect_wide_bvh *w,
+                                                                  simd_ray *q)
 {
     /*
      * The fast box test computes a slab distance with one FMA,
@@ -93,13 +95,19 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
     };
     const __m128 big = _mm_set1_ps(1e18f), normal = _mm_set1_ps(FLT_MIN);
     const __m128 inv_abs = _mm_and_ps(inv, abs_mask);
-    const int finite = _mm_movemask_ps(_mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)),
-                                                  _mm_cmplt_ps(_mm_and_ps(o, abs_mask), big)));
+    /* the fast test's conditions, lanes 0-2 per axis, lane 3 tmin >= 0 */
+    const __m128 abs_o = _mm_and_ps(o, abs_mask);
+    const int fast_ok = _mm_movemask_ps(
+        _mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)),
+                   _mm_blend_ps(_mm_cmplt_ps(abs_o, big), _mm_cmpge_ps(ot, _mm_setzero_ps()), 8)));
     const int neg = _mm_movemask_ps(inv); /* signbit(inv) per axis */
-    q->fast = tmin >= 0.0f && w->max_abs < 1e18f && (finite & 7) == 7;
-    /* the quick form of leaf_test_may_overflow's bound (wide.h) */
-    const int near = _mm_movemask_ps(_mm_cmple_ps(_mm_and_ps(o, abs_mask), _mm_set1_ps(ISECT_LEAF_SAFE_ORIGIN)));
-    q->check_overflow = (near & 7) != 7 || !(fabsf(r->Sz) <= w->leaf_sz_limit);
+    q->fast = (fast_ok == 15) & (w->max_abs < 1e18f);
+    /* the quick form of leaf_test_may_overflow's bound (wide.h): lanes 0-2
+     * |org| <= ISECT_LEAF_SAFE_ORIGIN, lane 3 |Sz| <= leaf_sz_limit (lane 3
+     * of S is Sz too; false for a NaN) */
+    const __m128 bound = _mm_blend_ps(_mm_set1_ps(ISECT_LEAF_SAFE_ORIGIN), _mm_set1_ps(w->leaf_sz_limit), 8);
+    q->check_overflow =
+        _mm_movemask_ps(_mm_cmple_ps(_mm_blend_ps(abs_o, _mm_and_ps(S, abs_mask), 8), bound)) != 15;
     /* the near and far plane arrays of each axis: hi first where the
      * direction is negative; a table by the three sign bits, not a choice
      * (gcc made a branch of the choice for x, mispredicted on incoherent
@@ -184,7 +192,7 @@ static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray
     r->Sz = _mm_cvtss_f32(_mm_movehl_ps(S, S));
     const __m128 o = _mm_blend_ps(ot, _mm_setzero_ps(), 8), d = _mm_blend_ps(dt, _mm_set1_ps(1.0f), 8);
     /* tmin >= 0 (the fast box test's condition) is the same before and after the clamp */
-    simd_ray_init(o, d, ray->org, tmin, kx, ky, kz, r, w, q);
+    simd_ray_init(o, d, ot, S, ray->org, kx, ky, kz, r, w, q);
     return true;
 }
 
