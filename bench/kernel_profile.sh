@@ -16,18 +16,9 @@
 # innermost), else in the outermost function.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
-BIN=${BIN:-$here/build/bin}
-RAYS=${RAYS:-/tmp/rays}
-SCN=${SCN:-$here/../shared/scenes}
-[ $# -ge 2 ] || { echo "usage: $0 SCENE SET [isect trace options]" >&2; exit 2; }
-sc=$1 set=$2
-shift 2
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-python3 "$here/bench/subsample_rays.py" "$RAYS/$sc/$set.rays" "$tmp/sub.rays"
-nrays=$(( $(stat -c %s "$tmp/sub.rays") / 32 ))
-occ="" fn=intersect_range
-[ "$set" = shadow ] && { occ=--occluded; fn=occluded_range; }
+. "$here/bench/callgrind_rays.sh"
+fn=intersect_range
+[ "$set" = shadow ] && fn=occluded_range
 valgrind --tool=callgrind --dump-instr=yes --toggle-collect=$fn --callgrind-out-file="$tmp/cg.out" \
   "$BIN/isect" trace "$SCN/$sc.obj.gz" --rays "$tmp/sub.rays" $occ --repeat 1 "$@" >/dev/null 2>&1
 # the trace runs each ray twice (warm-up + 1 pass)

@@ -13,21 +13,12 @@
 # model for comparing two builds on the same rays, not a prediction.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
-BIN=${BIN:-$here/build/bin}
-RAYS=${RAYS:-/tmp/rays}
-SCN=${SCN:-$here/../shared/scenes}
-[ $# -ge 2 ] || { echo "usage: $0 SCENE SET [isect trace options]" >&2; exit 2; }
-sc=$1 set=$2
-shift 2
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-python3 "$here/bench/subsample_rays.py" "$RAYS/$sc/$set.rays" "$tmp/sub.rays"
-nrays=$(( $(stat -c %s "$tmp/sub.rays") / 32 ))
+. "$here/bench/callgrind_rays.sh"
 # the SIMD kernels' entries from the caller's ray: since acc69ca these include
 # the ray's preparation (isect__prepare_ray's work), which the counts of
 # earlier revisions (toggled on simd_intersect / simd_occluded) did not
-occ="" fn=simd_intersect_ray
-[ "$set" = shadow ] && { occ=--occluded; fn=simd_occluded_ray; }
+fn=simd_intersect_ray
+[ "$set" = shadow ] && fn=simd_occluded_ray
 valgrind --tool=callgrind --cache-sim=yes --D1=49152,12,64 --LL=1048576,16,64 --toggle-collect=$fn \
   --callgrind-out-file="$tmp/cg.out" "$BIN/isect" trace "$SCN/$sc.obj.gz" --rays "$tmp/sub.rays" $occ \
   --repeat 1 "$@" >/dev/null 2>&1
