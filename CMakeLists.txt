@@ -33,14 +33,22 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
     COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mfma")
 endif()
 # Development only (bench/kernel_ab.sh): a second copy of the SIMD kernel,
-# compiled from the file named here for AVX-512 and registered as the kernel
-# "avx512b", so that `isect bench --b-env ISECT_KERNEL=avx512b` compares two
-# versions of the kernel in one process on the same tree and rays.
-set(ISECT_KERNEL_B "" CACHE FILEPATH "development: a wide_simd.inc variant built as kernel 'avx512b'")
+# compiled from the file named here for AVX-512 (ISECT_KERNEL_B_ISA=avx2: for
+# AVX2) and registered as the kernel "avx512b" ("avx2b"), so that `isect
+# bench --b-env ISECT_KERNEL=avx512b` compares two versions of the kernel in
+# one process on the same tree and rays.
+set(ISECT_KERNEL_B "" CACHE FILEPATH "development: a wide_simd.inc variant built as kernel 'avx512b' or 'avx2b'")
+set(ISECT_KERNEL_B_ISA "avx512" CACHE STRING "development: the instruction set of ISECT_KERNEL_B (avx512 or avx2)")
 if(ISECT_KERNEL_B AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
   target_sources(isect_objects PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/bench/kernel_b.c)
+  if(ISECT_KERNEL_B_ISA STREQUAL "avx2")
+    set(isect_kernel_b_flags "-mavx2;-mfma")
+    target_compile_definitions(isect_objects PRIVATE ISECT_KERNEL_B_AVX2)
+  else()
+    set(isect_kernel_b_flags "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mfma")
+  endif()
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/bench/kernel_b.c PROPERTIES
-    COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mfma"
+    COMPILE_OPTIONS "${isect_kernel_b_flags}"
     COMPILE_DEFINITIONS "ISECT_KERNEL_B_FILE=\"${ISECT_KERNEL_B}\"")
   target_include_directories(isect_objects PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_compile_definitions(isect_objects PRIVATE ISECT_HAVE_KERNEL_B)

@@ -34,9 +34,10 @@ static bool cpu_has_avx512(void)
  * rewriting the list on every call was a data race (ThreadSanitizer,
  * tests/test_tsan_stress.c). */
 #ifdef ISECT_HAVE_KERNEL_B
-/* bench/kernel_b.c: a development build's second AVX-512 kernel, never the
- * default (it is listed before avx512), chosen only by ISECT_KERNEL */
-extern const isect_wide_kernel isect__wide_kernel_avx512b;
+/* bench/kernel_b.c: a development build's second AVX-512 (or AVX2) kernel,
+ * never the default (it is listed before avx2), chosen only by
+ * ISECT_KERNEL */
+extern const isect_wide_kernel isect__wide_kernel_b;
 #endif
 static const isect_wide_kernel *kernel_list[5];
 static pthread_once_t kernel_list_once = PTHREAD_ONCE_INIT;
@@ -45,12 +46,16 @@ static void fill_kernel_list(void)
 {
     int n = 0;
     kernel_list[n++] = &isect__wide_kernel_scalar;
+#ifdef ISECT_HAVE_KERNEL_B
+#ifdef ISECT_KERNEL_B_AVX2
+    if (cpu_has_avx2())
+#else
+    if (cpu_has_avx512())
+#endif
+        kernel_list[n++] = &isect__wide_kernel_b;
+#endif
     if (cpu_has_avx2() && isect__wide_kernel_avx2.intersect_ray)
         kernel_list[n++] = &isect__wide_kernel_avx2;
-#ifdef ISECT_HAVE_KERNEL_B
-    if (cpu_has_avx512())
-        kernel_list[n++] = &isect__wide_kernel_avx512b;
-#endif
     if (cpu_has_avx512() && isect__wide_kernel_avx512.intersect_ray)
         kernel_list[n++] = &isect__wide_kernel_avx512;
     kernel_list[n] = NULL;
