@@ -323,4 +323,18 @@ void isect__bvh_release(isect_scene *s);
 void isect__bvh_intersect(const isect_scene *s, const isect_ray_prep *r, isect_hit *best);
 bool isect__bvh_occluded(const isect_scene *s, const isect_ray_prep *r);
 
+/* The end of a closest-hit query after the search: a miss gets t = inf;
+ * a hit the search completed (a kernel's triangle hit, ng and t already
+ * refined) gets no instance; any other its ng (and a sphere's u, v) from
+ * isect__finish_hit. */
+static inline void isect__end_query(const isect_scene *s, const isect_ray *ray, isect_hit *hit, bool completed)
+{
+    if (hit->geom_id == ISECT_INVALID_ID)
+        hit->t = INFINITY;
+    else if (completed)
+        hit->inst_id = ISECT_INVALID_ID;
+    else
+        isect__finish_hit(&s->geoms[hit->geom_id], ray, hit);
+}
+
 #endif /* ISECT_INTERNAL_H */

@@ -38,14 +38,7 @@ static void intersect_one(const isect_scene *s, const isect_ray *ray, isect_hit 
         else
             isect__bvh_intersect(s, &r, hit);
     }
-    if (hit->geom_id == ISECT_INVALID_ID) {
-        hit->t = INFINITY;
-        return;
-    }
-    if (completed)
-        hit->inst_id = ISECT_INVALID_ID;
-    else
-        isect__finish_hit(&s->geoms[hit->geom_id], ray, hit);
+    isect__end_query(s, ray, hit, completed);
 }
 
 static bool occluded_one(const isect_scene *s, const isect_ray *ray)
@@ -107,15 +100,25 @@ typedef struct batch_job {
 static void intersect_range(void *ctx, size_t begin, size_t end)
 {
     const batch_job *job = ctx;
+    const isect_scene *s = job->s;
+    if (s->wide && s->kernel->intersect_batch) {
+        s->kernel->intersect_batch(s, s->wide, job->rays + begin, job->hits + begin, end - begin);
+        return;
+    }
     for (size_t i = begin; i < end; i++)
-        intersect_one(job->s, &job->rays[i], &job->hits[i]);
+        intersect_one(s, &job->rays[i], &job->hits[i]);
 }
 
 static void occluded_range(void *ctx, size_t begin, size_t end)
 {
     const batch_job *job = ctx;
+    const isect_scene *s = job->s;
+    if (s->wide && s->kernel->occluded_batch) {
+        s->kernel->occluded_batch(s, s->wide, job->rays + begin, job->occluded + begin, end - begin);
+        return;
+    }
     for (size_t i = begin; i < end; i++)
-        job->occluded[i] = occluded_one(job->s, &job->rays[i]);
+        job->occluded[i] = occluded_one(s, &job->rays[i]);
 }
 
 isect_status isect_intersect(const isect_scene *s, const isect_ray *rays, isect_hit *hits,

@@ -122,6 +122,14 @@ typedef struct isect_wide_kernel {
      * the two pairs. */
     bool (*intersect_ray)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray, isect_hit *hit);
     bool (*occluded_ray)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray);
+    /* The batch calls' work for rays[0, n): per ray the same as
+     * intersect_ray followed by isect__end_query (a miss record first), or
+     * as occluded_ray (NULL: the caller does that ray by ray).  A kernel
+     * may overlap one ray's work with the next's. */
+    void (*intersect_batch)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *rays, isect_hit *hits,
+                            size_t n);
+    void (*occluded_batch)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *rays, bool *occluded,
+                           size_t n);
 } isect_wide_kernel;
 
 extern const isect_wide_kernel isect__wide_kernel_scalar;

@@ -20,5 +20,5 @@
 #define WIDE_KERNEL_SYMBOL isect__wide_kernel_avx2
 #include "wide_simd.inc"
 #else
-const isect_wide_kernel isect__wide_kernel_avx2 = {"avx2", NULL, NULL, NULL, NULL};
+const isect_wide_kernel isect__wide_kernel_avx2 = {"avx2", NULL, NULL, NULL, NULL, NULL, NULL};
 #endif

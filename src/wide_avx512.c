@@ -11,5 +11,5 @@
 #define WIDE_KERNEL_SYMBOL isect__wide_kernel_avx512
 #include "wide_simd.inc"
 #else
-const isect_wide_kernel isect__wide_kernel_avx512 = {"avx512", NULL, NULL, NULL, NULL};
+const isect_wide_kernel isect__wide_kernel_avx512 = {"avx512", NULL, NULL, NULL, NULL, NULL, NULL};
 #endif

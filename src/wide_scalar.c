@@ -163,4 +163,4 @@ static bool scalar_occluded(const isect_scene *s, const isect_wide_bvh *w, const
     return false;
 }
 
-const isect_wide_kernel isect__wide_kernel_scalar = {"scalar", scalar_intersect, scalar_occluded, NULL, NULL};
+const isect_wide_kernel isect__wide_kernel_scalar = {"scalar", scalar_intersect, scalar_occluded, NULL, NULL, NULL, NULL};

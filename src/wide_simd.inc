@@ -21,7 +21,7 @@ typedef struct simd_ray {
     __m256d inv_d[3];  /* and 1/dir in double (finite for a denormal dir) */
     /* byte offsets in a node of the near plane arrays of x, y, z, then of
      * the far ones (long: the addressing needs no widening) */
-    long plane_off[6];
+    const long *plane_off; /* a row of plane_offsets */
     /* the fast box test (see node_test_fast): t = b * inv' - oi' */
     __m256 inv_near[3], oi_near[3], inv_far[3], oi_far[3];
     bool fast;
@@ -112,7 +112,7 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
      * direction is negative; a table by the three sign bits, not a choice
      * (gcc made a branch of the choice for x, mispredicted on incoherent
      * rays) nor the arithmetic (about 25 instructions a ray) */
-    memcpy(q->plane_off, plane_offsets[neg & 7], sizeof q->plane_off);
+    q->plane_off = plane_offsets[neg & 7];
     for (int a = 0; a < 3; a++) {
         q->org[a] = lane(c[0], a);
         q->inv_near[a] = lane(c[1], a);
@@ -498,7 +498,7 @@ static inline void simd_complete(const isect_block8 *bl, int l, const isect_ray 
 }
 
 static inline __attribute__((always_inline)) bool
-intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray q,
+intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray *q,
                isect_hit *best, const bool fast)
 {
     best_source src = {NULL, 0};
@@ -517,7 +517,7 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
         while (!(e.ref & ISECT_CHILD_LEAF)) {
             const isect_node8 *n = &w->nodes[e.ref];
             __m256 tn;
-            unsigned mask = fast ? node_test_fast(n, &q, tmin, tmax, &tn) : node_test(n, &q, tmin, tmax, &tn);
+            unsigned mask = fast ? node_test_fast(n, q, tmin, tmax, &tn) : node_test(n, q, tmin, tmax, &tn);
             if (mask == 0)
                 goto next;
             int i = __builtin_ctz(mask);
@@ -533,7 +533,7 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
             const uint32_t ntri = e.aux & 0xFF, ngen = (e.aux >> 8) & 0xFF;
-            leaf_triangles_intersect(bl, ntri, &q, tmin, best, &src);
+            leaf_triangles_intersect(bl, ntri, q, tmin, best, &src);
             if (__builtin_expect(ngen != 0, 0) && leaf_generic_intersect(s, bl + ntri, ngen, r, best))
                 src = (best_source){NULL, 0};
             limit = isect__cull_limit(best->t);
@@ -573,24 +573,28 @@ static inline bool leaf_test_may_overflow(const isect_ray_prep *r, const isect_w
     return !(m <= 1.5e12f && 48.0f * fabsf(r->Sz) * (m * m * m) <= 0.5f * FLT_MAX);
 }
 
+/* A prepared ray's search in a nonempty tree (*hit a miss on entry). */
+static inline __attribute__((always_inline)) bool trace_prepared(const isect_scene *s, const isect_wide_bvh *w,
+                                                                 const isect_ray_prep *r, const simd_ray *q,
+                                                                 isect_hit *hit)
+{
+    hit->t = r->ray.tmax; /* the prepared (finite) end of the segment */
+    if (__builtin_expect(q->check_overflow, 0) && leaf_test_may_overflow(r, w))
+        return isect__wide_kernel_scalar.intersect(s, w, r, hit);
+    return q->fast ? intersect_impl(s, w, r, q, hit, true) : intersect_impl(s, w, r, q, hit, false);
+}
+
 /* From the caller's ray (see isect_wide_kernel.intersect_ray): *hit is a
  * miss on entry and stays one for a ray that can never hit. */
 static bool simd_intersect_ray(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray, isect_hit *hit)
 {
     isect_ray_prep r;
     simd_ray q;
-    if (!simd_ray_setup(ray, w, &r, &q))
-        return false;
-    hit->t = r.ray.tmax; /* the prepared (finite) end of the segment */
-    if (w->root == ISECT_CHILD_EMPTY)
-        return false;
-    if (__builtin_expect(q.check_overflow, 0) && leaf_test_may_overflow(&r, w))
-        return isect__wide_kernel_scalar.intersect(s, w, &r, hit);
-    return q.fast ? intersect_impl(s, w, &r, q, hit, true) : intersect_impl(s, w, &r, q, hit, false);
+    return simd_ray_setup(ray, w, &r, &q) && w->root != ISECT_CHILD_EMPTY && trace_prepared(s, w, &r, &q, hit);
 }
 
 static inline __attribute__((always_inline)) bool
-occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray q,
+occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray *q,
               const bool fast)
 {
     const __m256 tmin = _mm256_set1_ps(r->ray.tmin), tmax = _mm256_set1_ps(r->ray.tmax);
@@ -602,7 +606,7 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
         while (!(e.ref & ISECT_CHILD_LEAF)) {
             const isect_node8 *n = &w->nodes[e.ref];
             __m256 tn;
-            unsigned mask = fast ? node_test_fast(n, &q, tmin, tmax, &tn) : node_test(n, &q, tmin, tmax, &tn);
+            unsigned mask = fast ? node_test_fast(n, q, tmin, tmax, &tn) : node_test(n, q, tmin, tmax, &tn);
             if (mask == 0)
                 goto next;
             int i = __builtin_ctz(mask);
@@ -624,7 +628,7 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
             const uint32_t ntri = e.aux & 0xFF, ngen = (e.aux >> 8) & 0xFF;
-            if (leaf_triangles_occluded(bl, ntri, &q, tmin, tmax))
+            if (leaf_triangles_occluded(bl, ntri, q, tmin, tmax))
                 return true;
             if (__builtin_expect(ngen != 0, 0) && leaf_generic_occluded(s, bl + ntri, ngen, r))
                 return true;
@@ -634,17 +638,59 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
     return false;
 }
 
+/* A prepared ray's any-hit search in a nonempty tree. */
+static inline __attribute__((always_inline)) bool occluded_prepared(const isect_scene *s, const isect_wide_bvh *w,
+                                                                    const isect_ray_prep *r, const simd_ray *q)
+{
+    if (__builtin_expect(q->check_overflow, 0) && leaf_test_may_overflow(r, w))
+        return isect__wide_kernel_scalar.occluded(s, w, r);
+    return q->fast ? occluded_impl(s, w, r, q, true) : occluded_impl(s, w, r, q, false);
+}
+
 static bool simd_occluded_ray(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray)
 {
     isect_ray_prep r;
     simd_ray q;
-    if (!simd_ray_setup(ray, w, &r, &q) || w->root == ISECT_CHILD_EMPTY)
-        return false;
-    if (__builtin_expect(q.check_overflow, 0) && leaf_test_may_overflow(&r, w))
-        return isect__wide_kernel_scalar.occluded(s, w, &r);
-    return q.fast ? occluded_impl(s, w, &r, q, true) : occluded_impl(s, w, &r, q, false);
+    return simd_ray_setup(ray, w, &r, &q) && w->root != ISECT_CHILD_EMPTY && occluded_prepared(s, w, &r, &q);
 }
 
-/* Only the entries from the caller's ray: query.c prepares a ray itself
+/*
+ * Batches (query.c's isect_intersect and isect_occluded, a chunk of rays at
+ * a time): per ray exactly simd_intersect_ray or simd_occluded_ray and the
+ * query's own end (isect__end_query), in one loop, without intersect_one's
+ * indirect call per ray and the calls' entries and exits (about 40 of a
+ * bunny primary ray's 650 instructions, callgrind; 5-9% faster on primary
+ * rays, BENCHMARKS.md).  Placing ray i + 1's setup before ray i's traversal
+ * (two sets of constants used in turn, so that the setup's divisions run
+ * while the previous ray traverses) was 1-7% slower: the constants are then
+ * read from memory at every node.
+ */
+static void simd_intersect_batch(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *rays,
+                                 isect_hit *hits, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        isect_hit *hit = &hits[i];
+        isect__set_miss(hit);
+        isect_ray_prep r;
+        simd_ray q;
+        const bool completed = simd_ray_setup(&rays[i], w, &r, &q) && w->root != ISECT_CHILD_EMPTY &&
+                               trace_prepared(s, w, &r, &q, hit);
+        isect__end_query(s, &rays[i], hit, completed);
+    }
+}
+
+static void simd_occluded_batch(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *rays,
+                                bool *occluded, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        isect_ray_prep r;
+        simd_ray q;
+        occluded[i] = simd_ray_setup(&rays[i], w, &r, &q) && w->root != ISECT_CHILD_EMPTY &&
+                      occluded_prepared(s, w, &r, &q);
+    }
+}
+
+/* Only the entries from the caller's rays: query.c prepares a ray itself
  * for a kernel without them (the scalar one), never for these. */
-const isect_wide_kernel WIDE_KERNEL_SYMBOL = {WIDE_KERNEL_NAME, NULL, NULL, simd_intersect_ray, simd_occluded_ray};
+const isect_wide_kernel WIDE_KERNEL_SYMBOL = {WIDE_KERNEL_NAME,       NULL, NULL, simd_intersect_ray, simd_occluded_ray,
+                                              simd_intersect_batch, simd_occluded_batch};

@@ -250,6 +250,17 @@ static long compare_scene(const char *label, const scene_data *d, const scene_da
                 /* occlusion must agree with the closest hit's hit/miss */
                 if (got_occ[i] != (got[i].geom_id != ISECT_INVALID_ID) && bad++ < 3)
                     fprintf(stderr, "%s ray %zu: occluded disagrees with closest hit\n", label, i);
+                /* the single-ray calls (the kernels' per-ray entries; the
+                 * batches have their own loop) give the same records */
+                if (i % 4 == 0) {
+                    isect_hit one;
+                    bool one_occ;
+                    CHECK_OK(isect_intersect1(s, &rays[i], &one));
+                    CHECK_OK(isect_occluded1(s, &rays[i], &one_occ));
+                    if ((memcmp(&one, &got[i], sizeof one) != 0 || one_occ != got_occ[i]) && bad++ < 3)
+                        fprintf(stderr, "%s kernel %s ray %zu: isect_intersect1 (%u,%u,t=%.9g) occ %d, batch occ %d\n",
+                                label, kernels[k]->name, i, one.geom_id, one.prim_id, one.t, one_occ, got_occ[i]);
+                }
             }
             CHECK_MSG(bad == 0, "%s: kernel %s quality %d: %ld of %zu rays differ from the scan", label,
                       kernels[k]->name, qi, bad, nrays);
