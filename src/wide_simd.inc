@@ -22,8 +22,9 @@ typedef struct simd_ray {
     /* byte offsets in a node of the near plane arrays of x, y, z, then of
      * the far ones (long: the addressing needs no widening) */
     const long *plane_off; /* a row of plane_offsets */
-    /* the fast box test (see node_test_fast): t = b * inv' - oi' */
-    __m256 inv_near[3], oi_near[3], inv_far[3], oi_far[3];
+    /* the fast box test (see node_test_fast): near t = b * inv - oi_near,
+     * far t = b * inv - oi_far */
+    __m256 inv[3], oi_near[3], oi_far[3];
     bool fast;
     bool check_overflow; /* the quick test of leaf_test_may_overflow failed */
     /* leaf test, in the ray's permuted axes */
@@ -61,20 +62,28 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
 {
     /*
      * The fast box test computes a slab distance with one FMA,
-     * t = fma(b, inv', -oi').  Against the exact (b - o)/d its error is at
-     * most 3u|t| + 4u|o/d| (u = 2^-24: the roundings of 1/d, of the float
-     * constants below and of the FMA).  The constants move every near
-     * distance down and every far distance up by 8u|t| + 8u|o/d|, which
-     * covers it, so the test stays conservative (Ize 2013).  Negative near
-     * distances are only wrong in the safe direction once clamped by
-     * tmin >= 0, hence the conditions: tmin >= 0, and magnitudes small
-     * enough (< 1e18) that no product overflows or meets 0 * inf.  Those
-     * relative bounds hold only above the denormal range: a reciprocal
-     * 1/d below FLT_MIN (|d| > 2^126) carries fewer bits, so such rays take
-     * the exact test too (found by fuzz_scene: a ray along -0x1.fffffep+127
-     * from a user box's face missed its hit at t = 0), and the slack gets
-     * an absolute 2^-140 for the roundings of o/d and of t that land in
-     * the denormal range (each at most 2^-150).  Other rays take the exact
+     * t = fma(b, inv, -c) with inv = fl(1/d) and c = fl(fl(o * inv) + E)
+     * for near distances, fl(fl(o * inv) - E) for far ones.  Against the
+     * exact t* = (b - o)/d the four roundings (u = 2^-24) cost at most
+     * 2u|t*| + 2u|o/d| + E u to first order, and |t*| <= (M + |o|)/|d| for
+     * every plane b of the tree (M = w->max_abs: the boxes nest in the
+     * root's).  So the absolute margin E = 8u (M + 2|o|) |inv|, over twice
+     * that bound, moves every near distance below t* and every far one
+     * above it, whatever their sign: the test is conservative (Ize 2013).
+     * One inv serves both sides, so the traversal keeps nine constants in
+     * registers, not twelve (the AVX2 kernel has sixteen; with twelve, four
+     * were reloaded at every node).  The margin is at most 8u of the
+     * scene's extent along the ray's parameter, which only a box that close
+     * to the ray's slab can tell.  Magnitudes are kept small enough (< 1e18)
+     * that no product overflows or meets 0 * inf, and the bound holds only
+     * above the denormal range: a reciprocal 1/d below FLT_MIN
+     * (|d| > 2^126) carries fewer bits, so such rays take the exact test
+     * (found by fuzz_scene: a ray along -0x1.fffffep+127 from a user box's
+     * face missed its hit at t = 0), and E gets an absolute 2^-140 for the
+     * roundings that land in the denormal range (each at most 2^-150).
+     * Rays with tmin < 0 take the exact test as well (the former relative
+     * margins needed tmin >= 0; this margin does not, but the condition
+     * stays until a test covers it).  Other rays take the exact
      * sub-then-multiply test (node_test).
      */
     const float k = 0x1p-21f;
@@ -83,20 +92,20 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
     const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), d);              /* 1 / dir */
     const __m128 oi = _mm_mul_ps(o, inv);                              /* org * inv */
     const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
-    const __m128 slack = _mm_add_ps(_mm_mul_ps(_mm_set1_ps(k), _mm_and_ps(oi, abs_mask)),
-                                    _mm_set1_ps((float)ISECT_SLAB_ABS)); /* k * |oi| + 2^-140 */
-    const __m128 down = _mm_set1_ps(1.0f - k), up = _mm_set1_ps(1.0f + k);
-    const __m128 c[5] = {
+    const __m128 abs_o = _mm_and_ps(o, abs_mask);
+    const __m128 inv_abs = _mm_and_ps(inv, abs_mask);
+    /* E = k (M + 2|o|) |inv| + 2^-140 */
+    const __m128 E = _mm_add_ps(
+        _mm_mul_ps(_mm_set1_ps(k), _mm_mul_ps(_mm_add_ps(_mm_set1_ps(w->max_abs), _mm_add_ps(abs_o, abs_o)), inv_abs)),
+        _mm_set1_ps((float)ISECT_SLAB_ABS));
+    const __m128 c[4] = {
         o,
-        _mm_mul_ps(inv, down),                     /* inv * (1 - k) */
-        _mm_add_ps(_mm_mul_ps(oi, down), slack),   /* oi * (1 - k) + slack */
-        _mm_mul_ps(inv, up),                       /* inv * (1 + k) */
-        _mm_sub_ps(_mm_mul_ps(oi, up), slack),     /* oi * (1 + k) - slack */
+        inv,
+        _mm_add_ps(oi, E), /* near: oi + E */
+        _mm_sub_ps(oi, E), /* far: oi - E */
     };
     const __m128 big = _mm_set1_ps(1e18f), normal = _mm_set1_ps(FLT_MIN);
-    const __m128 inv_abs = _mm_and_ps(inv, abs_mask);
     /* the fast test's conditions, lanes 0-2 per axis, lane 3 tmin >= 0 */
-    const __m128 abs_o = _mm_and_ps(o, abs_mask);
     const int fast_ok = _mm_movemask_ps(
         _mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)),
                    _mm_blend_ps(_mm_cmplt_ps(abs_o, big), _mm_cmpge_ps(ot, _mm_setzero_ps()), 8)));
@@ -115,10 +124,9 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
     q->plane_off = plane_offsets[neg & 7];
     for (int a = 0; a < 3; a++) {
         q->org[a] = lane(c[0], a);
-        q->inv_near[a] = lane(c[1], a);
+        q->inv[a] = lane(c[1], a);
         q->oi_near[a] = lane(c[2], a);
-        q->inv_far[a] = lane(c[3], a);
-        q->oi_far[a] = lane(c[4], a);
+        q->oi_far[a] = lane(c[3], a);
     }
     if (!q->fast) {
         /* the exact test's 1/dir in double (the fast test's rays need not
@@ -244,9 +252,8 @@ static inline unsigned node_test_fast(const isect_node8 *n, const simd_ray *q, _
     const char *base = (const char *)n;
     __m256 tn[3], tf[3];
     for (int a = 0; a < 3; a++) {
-        tn[a] = _mm256_fmsub_ps(_mm256_load_ps((const float *)(base + q->plane_off[a])), q->inv_near[a], q->oi_near[a]);
-        tf[a] = _mm256_fmsub_ps(_mm256_load_ps((const float *)(base + q->plane_off[3 + a])), q->inv_far[a],
-                                q->oi_far[a]);
+        tn[a] = _mm256_fmsub_ps(_mm256_load_ps((const float *)(base + q->plane_off[a])), q->inv[a], q->oi_near[a]);
+        tf[a] = _mm256_fmsub_ps(_mm256_load_ps((const float *)(base + q->plane_off[3 + a])), q->inv[a], q->oi_far[a]);
     }
     __m256 tnear = _mm256_max_ps(_mm256_max_ps(tn[0], tn[1]), _mm256_max_ps(tn[2], tmin));
     __m256 tfar = _mm256_min_ps(_mm256_min_ps(tf[0], tf[1]), _mm256_min_ps(tf[2], tmax));
