@@ -12,7 +12,10 @@
 # column is BASE's speed over this tree's: below 1, the working tree is
 # faster.  Its "B hits differ" column must be 0.  Only the kernel file is
 # swapped: the variant must compile against this tree's wide.h.  Needs an
-# AVX2 CPU.  Environment: BUILD (default build-kernel-ab), THREADS
+# AVX2 CPU.  The two kernels sit at different places in the binary, which
+# alone moved one row by 5% on a Zen 3 (Sponza diffuse): run both orders
+# (the variant in the tree and BASE the change, then the other way round)
+# before believing a difference of a few percent.  Environment: BUILD (default build-kernel-ab), THREADS
 # (default 1), REPEAT (default 7), QUALITY (default default), SCN (the
 # scenes' directory, default ../shared/scenes), CAMERAS (default
 # ../shared/bench/cameras.txt, if present).
