@@ -138,9 +138,66 @@ static void chop(const isect_spatial_setup *ss, int a, int32_t k0, int32_t k1, v
     grow(b, a, k1, rlo, rhi);
 }
 
+/* Fetch triangle r's corners: v[c] (lane 3 zero) and x[a][c]. */
+static ALWAYS_INLINE void fetch_corners(const isect_spatial_setup *ss, const isect_prim_ref *r, v4 v[3],
+                                        float x[3][3])
+{
+    const isect_geometry *g = &ss->s->geoms[r->geom_id];
+    const uint32_t *ix = isect__triangle(g, r->prim_id);
+    for (int c = 0; c < 3; c++) {
+        const float *p = isect__vertex(g, ix[c]);
+        v[c] = v4_set3(p[0], p[1], p[2]);
+        for (int d = 0; d < 3; d++)
+            x[d][c] = p[d];
+    }
+}
+
+/* A scene of triangles only (the common case): every axis is binned
+ * without asking whether it is active, an inactive one (inv = 0) always
+ * landing in its slab 0, whose counts and box no sweep reads; so a
+ * reference in one slab on every axis (most of them) takes no branch per
+ * axis.  The same counts and boxes for the active axes as the general
+ * loop below (which took about 200 instructions a reference on Crytek
+ * Sponza's top nodes, callgrind). */
+static void spatial_bin_triangles(const isect_spatial_setup *ss, const isect_prim_ref *refs, size_t begin,
+                                  size_t end, size_t step, isect_spatial_bins *b)
+{
+    const v4 origin = v4_set3(ss->lo[0], ss->lo[1], ss->lo[2]);
+    const v4 scale = v4_set3(ss->inv[0], ss->inv[1], ss->inv[2]);
+    const v4 top = v4_set1((float)(ISECT_SPATIAL_BINS - 1));
+    for (size_t i = begin; i < end; i += step) {
+        const isect_prim_ref *r = &refs[i];
+        const v4 lo = v4_load3(r->lo), hi = v4_load3(r->hi);
+        int32_t k0[4], k1[4];
+        const bool one_slab = v4_trunc2_eq3(bin_coord(lo, origin, scale, top), bin_coord(hi, origin, scale, top), k0, k1);
+        for (int a = 0; a < 3; a++) {
+            b->enter[a][k0[a]]++;
+            b->exit[a][k1[a]]++;
+        }
+        if (one_slab) {
+            for (int a = 0; a < 3; a++)
+                grow(b, a, k0[a], lo, hi);
+            continue;
+        }
+        v4 v[3];
+        float x[3][3];
+        fetch_corners(ss, r, v, x);
+        for (int a = 0; a < 3; a++) {
+            if (k0[a] == k1[a])
+                grow(b, a, k0[a], lo, hi);
+            else
+                chop(ss, a, k0[a], k1[a], lo, hi, v, x[a], b);
+        }
+    }
+}
+
 void isect__spatial_bin(const isect_spatial_setup *ss, const isect_prim_ref *refs, size_t begin, size_t end,
                         size_t step, isect_spatial_bins *b)
 {
+    if (ss->all_triangles) {
+        spatial_bin_triangles(ss, refs, begin, end, step, b);
+        return;
+    }
     for (size_t i = begin; i < end; i += step) {
         const isect_prim_ref *r = &refs[i];
         const v4 lo = v4_load3(r->lo), hi = v4_load3(r->hi);
@@ -170,14 +227,7 @@ void isect__spatial_bin(const isect_spatial_setup *ss, const isect_prim_ref *ref
                 continue;
             }
             if (!fetched) {
-                const isect_geometry *g = &ss->s->geoms[r->geom_id];
-                const uint32_t *ix = isect__triangle(g, r->prim_id);
-                for (int c = 0; c < 3; c++) {
-                    const float *p = isect__vertex(g, ix[c]);
-                    v[c] = v4_set3(p[0], p[1], p[2]);
-                    for (int d = 0; d < 3; d++)
-                        x[d][c] = p[d];
-                }
+                fetch_corners(ss, r, v, x);
                 fetched = true;
             }
             chop(ss, a, k0[a], k1[a], lo, hi, v, x[a], b);

@@ -37,6 +37,14 @@ static inline v4 v4_mul(v4 a, v4 b) { return _mm_mul_ps(a, b); }
 static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
 /* truncation of lanes already clamped to [0, nb - 1] */
 static inline void v4_trunc(v4 a, int32_t out[4]) { _mm_storeu_si128((__m128i *)out, _mm_cvttps_epi32(a)); }
+/* both truncations; whether lanes 0-2 of the two are equal */
+static inline bool v4_trunc2_eq3(v4 a, v4 b, int32_t ka[4], int32_t kb[4])
+{
+    const __m128i ia = _mm_cvttps_epi32(a), ib = _mm_cvttps_epi32(b);
+    _mm_storeu_si128((__m128i *)ka, ia);
+    _mm_storeu_si128((__m128i *)kb, ib);
+    return (_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(ia, ib))) & 7) == 7;
+}
 /* the half areas (e0 e1 + e2 e0) + e1 e2 of the four boxes of extents
  * e[0..3], one per lane (the SSE2 sweeps' four planes at a time) */
 static inline __m128 v4_half_areas4(const v4 e[4])
@@ -71,6 +79,12 @@ static inline void v4_trunc(v4 a, int32_t out[4])
 {
     for (int k = 0; k < 4; k++)
         out[k] = (int32_t)a.f[k];
+}
+static inline bool v4_trunc2_eq3(v4 a, v4 b, int32_t ka[4], int32_t kb[4])
+{
+    v4_trunc(a, ka);
+    v4_trunc(b, kb);
+    return ka[0] == kb[0] && ka[1] == kb[1] && ka[2] == kb[2];
 }
 /* (e0 e1 + e2 e0) + e1 e2, half the area of a box of extents e; the SSE2
  * sweeps compute it four boxes at a time, lane-wise, with the same operations */
