@@ -68,7 +68,8 @@ while i < len(lines):
         i += 1
 parts = ['simd_ray_setup', 'simd_ray_init_v', 'simd_ray_init', 'node_test_fast', 'node_test', 'tri_block_test',
          'push_hit_children', 'leaf_triangles_intersect', 'leaf_triangles_occluded', 'simd_complete',
-         'intersect_impl', 'occluded_impl', 'simd_intersect_ray', 'simd_occluded_ray', 'simd_intersect',
+         'intersect_impl', 'occluded_impl', 'trace_prepared', 'occluded_prepared', 'simd_intersect_batch',
+         'simd_occluded_batch', 'simd_intersect_ray', 'simd_occluded_ray', 'simd_intersect',
          'simd_occluded', 'intersect_one', 'occluded_one', 'intersect_range', 'occluded_range']
 by = collections.Counter()
 for a in addrs:

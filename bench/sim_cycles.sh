@@ -14,11 +14,14 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 . "$here/bench/callgrind_rays.sh"
-# the SIMD kernels' entries from the caller's ray: since acc69ca these include
-# the ray's preparation (isect__prepare_ray's work), which the counts of
-# earlier revisions (toggled on simd_intersect / simd_occluded) did not
-fn=simd_intersect_ray
-[ "$set" = shadow ] && fn=simd_occluded_ray
+# the SIMD kernels' batch entries (what isect_intersect and isect_occluded
+# call since 2d9d0c0; before, the per-ray entries simd_intersect_ray and
+# simd_occluded_ray): the ray's preparation, the search and, for closest
+# hits, the miss record and the query's end as well; the counts of
+# revisions before acc69ca (toggled on simd_intersect / simd_occluded) had
+# no preparation
+fn=simd_intersect_batch
+[ "$set" = shadow ] && fn=simd_occluded_batch
 valgrind --tool=callgrind --cache-sim=yes --D1=49152,12,64 --LL=1048576,16,64 --toggle-collect=$fn \
   --callgrind-out-file="$tmp/cg.out" "$BIN/isect" trace "$SCN/$sc.obj.gz" --rays "$tmp/sub.rays" $occ \
   --repeat 1 "$@" >/dev/null 2>&1
