@@ -311,6 +311,23 @@ static size_t split_by_slab(const isect_spatial_setup *ss, int a, int32_t p, ise
                             bool enters)
 {
     size_t j = 0;
+    if (ss->all_triangles) {
+        /* only axis a's slab, of the box's low or high end: slabs_of's lane
+         * a (the same float operations, in scalar form), about half the
+         * instructions (on Crytek Sponza the two passes were most of the
+         * time of a round's spatial splits) */
+        const float origin = ss->lo[a], scale = ss->inv[a], top = (float)(ISECT_SPATIAL_BINS - 1);
+        for (size_t i = 0; i < n; i++) {
+            const isect_prim_ref x = refs[i];
+            float c = ((enters ? x.lo[a] : x.hi[a]) - origin) * scale;
+            c = c > 0.0f ? c : 0.0f; /* v4_max(c, 0), v4_min(c, top): maxps, minps */
+            c = c < top ? c : top;
+            refs[i] = refs[j];
+            refs[j] = x;
+            j += (size_t)((int32_t)c < p);
+        }
+        return j;
+    }
     for (size_t i = 0; i < n; i++) {
         const isect_prim_ref x = refs[i];
         int32_t k0, k1;
