@@ -124,8 +124,8 @@ typedef struct isect_wide_kernel {
     bool (*occluded_ray)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *ray);
     /* The batch calls' work for rays[0, n): per ray the same as
      * intersect_ray followed by isect__end_query (a miss record first), or
-     * as occluded_ray (NULL: the caller does that ray by ray).  A kernel
-     * may overlap one ray's work with the next's. */
+     * as occluded_ray (NULL: the caller does that ray by ray); the SIMD
+     * kernels' is one loop over the rays (wide_simd.inc). */
     void (*intersect_batch)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *rays, isect_hit *hits,
                             size_t n);
     void (*occluded_batch)(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *rays, bool *occluded,

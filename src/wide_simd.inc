@@ -72,11 +72,11 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
      * above it, whatever their sign: the test is conservative (Ize 2013).
      * One inv serves both sides, so the traversal keeps nine constants in
      * registers, not twelve (the AVX2 kernel has sixteen; with twelve, four
-     * were reloaded at every node).  The margin is at most 8u of the
-     * scene's extent along the ray's parameter, which only a box that close
-     * to the ray's slab can tell.  Magnitudes are kept small enough (< 1e18)
-     * that no product overflows or meets 0 * inf, and the bound holds only
-     * above the denormal range: a reciprocal 1/d below FLT_MIN
+     * were reloaded at every node).  E is 8u of (M + 2|o|)/|d|, a bound on
+     * |t*| + |o/d| for every plane of the tree, so it keeps only boxes
+     * that close (in t) to meeting the ray.  Magnitudes are kept small
+     * enough (< 1e18) that no product overflows or meets 0 * inf, and the
+     * bound holds only above the denormal range: a reciprocal 1/d below FLT_MIN
      * (|d| > 2^126) carries fewer bits, so such rays take the exact test
      * (found by fuzz_scene: a ray along -0x1.fffffep+127 from a user box's
      * face missed its hit at t = 0), and E gets an absolute 2^-140 for the
