@@ -51,11 +51,10 @@ static inline __m256 lane(__m128 v, int a)
 }
 
 /* The per-ray constants from the prepared ray's origin o and direction d
- * (lanes 0-2; lane 3 of o is 0, of d 1), ot (the origin and tmin), the
- * shear S (Sx, Sy, Sz, Sz) and the axes kx, ky, kz, in registers; org (the
+ * (lanes 0-2; lane 3 of o is 0, of d 1), the shear S (Sx, Sy, Sz, Sz) and the axes kx, ky, kz, in registers; org (the
  * origin's floats) and r's shear are read again for the broadcasts (one
  * load each). */
-static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128 d, __m128 ot, __m128 S,
+static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128 d, __m128 S,
                                                                   const float *org, int kx, int ky, int kz,
                                                                   const isect_ray_prep *r, const isect_wide_bvh *w,
                                                                   simd_ray *q)
@@ -81,10 +80,10 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
      * (found by fuzz_scene: a ray along -0x1.fffffep+127 from a user box's
      * face missed its hit at t = 0), and E gets an absolute 2^-140 for the
      * roundings that land in the denormal range (each at most 2^-150).
-     * Rays with tmin < 0 take the exact test as well (the former relative
-     * margins needed tmin >= 0; this margin does not, but the condition
-     * stays until a test covers it).  Other rays take the exact
-     * sub-then-multiply test (node_test).
+     * Any tmin: the former relative margins needed tmin >= 0 (a negative
+     * near distance moved toward 0); these do not, and
+     * tests/test_box_margin.c has rays whose hits are at negative t.
+     * Other rays take the exact sub-then-multiply test (node_test).
      */
     const float k = 0x1p-21f;
     /* The three axes at once, lane by lane the same float operations as
@@ -105,10 +104,9 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
         _mm_sub_ps(oi, E), /* far: oi - E */
     };
     const __m128 big = _mm_set1_ps(1e18f), normal = _mm_set1_ps(FLT_MIN);
-    /* the fast test's conditions, lanes 0-2 per axis, lane 3 tmin >= 0 */
+    /* the fast test's conditions, per axis (lane 3: inv 1, o 0, true) */
     const int fast_ok = _mm_movemask_ps(
-        _mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)),
-                   _mm_blend_ps(_mm_cmplt_ps(abs_o, big), _mm_cmpge_ps(ot, _mm_setzero_ps()), 8)));
+        _mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)), _mm_cmplt_ps(abs_o, big)));
     const int neg = _mm_movemask_ps(inv); /* signbit(inv) per axis */
     q->fast = (fast_ok == 15) & (w->max_abs < 1e18f);
     /* the quick form of leaf_test_may_overflow's bound (wide.h): lanes 0-2
@@ -199,8 +197,7 @@ static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray
     r->Sy = _mm_cvtss_f32(_mm_movehdup_ps(S));
     r->Sz = _mm_cvtss_f32(_mm_movehl_ps(S, S));
     const __m128 o = _mm_blend_ps(ot, _mm_setzero_ps(), 8), d = _mm_blend_ps(dt, _mm_set1_ps(1.0f), 8);
-    /* tmin >= 0 (the fast box test's condition) is the same before and after the clamp */
-    simd_ray_init(o, d, ot, S, ray->org, kx, ky, kz, r, w, q);
+    simd_ray_init(o, d, S, ray->org, kx, ky, kz, r, w, q);
     return true;
 }
 

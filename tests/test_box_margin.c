@@ -6,7 +6,8 @@
  * (so its edges lie in the box's faces; mostly flat boxes), moved to awkward coordinates and
  * scaled; rays from origins at distances 1 to 1e5 (large |o/d|: large
  * rounding errors in the slab distances) aimed exactly at its corners and
- * at float points of its edges.  About half of them hit the triangle (the
+ * at float points of its edges, a third of them from beyond the triangle
+ * pointing away, the triangle at t near -1 with tmin = -2.  About half of them hit the triangle (the
  * direction is rounded), within rounding of the box's boundary, where a
  * box test without its margins culls some (checked: with the fast test's
  * margin set to zero, this test fails).  Every kernel, every build quality,
@@ -82,12 +83,21 @@ static size_t make_rays(const float v[9], tu_rng *rng, isect_ray *rays, size_t c
         const float dist = distances[tu_next(rng) % (sizeof distances / sizeof distances[0])];
         float dir[3];
         tu_unit_vector(rng, dir);
-        isect_ray *r = &rays[n++];
-        for (int k = 0; k < 3; k++) {
-            r->org[k] = target[k] - dist * dir[k];
-            r->dir[k] = target[k] - r->org[k];
+        isect_ray *r = &rays[n];
+        if (n++ % 3 == 2) {
+            /* behind the origin: the target near t = -1, tmin < 0 */
+            for (int k = 0; k < 3; k++) {
+                r->org[k] = target[k] + dist * dir[k];
+                r->dir[k] = r->org[k] - target[k];
+            }
+            r->tmin = -2.0f;
+        } else {
+            for (int k = 0; k < 3; k++) {
+                r->org[k] = target[k] - dist * dir[k];
+                r->dir[k] = target[k] - r->org[k];
+            }
+            r->tmin = 0.0f;
         }
-        r->tmin = 0.0f;
         r->tmax = INFINITY;
     }
     return n;
