@@ -669,9 +669,13 @@ static bool simd_occluded_ray(const isect_scene *s, const isect_wide_bvh *w, con
  * while the previous ray traverses) was 1-7% slower: the constants are then
  * read from memory at every node.
  */
-static void simd_intersect_batch(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *rays,
+static void simd_intersect_batch(const isect_scene *s, const isect_wide_bvh *wp, const isect_ray *rays,
                                  isect_hit *hits, size_t n)
 {
+    /* a local copy: the hit records' float stores may alias the tree's
+     * fields for the compiler, which then reloads them for every ray and
+     * at every return to the node loop; the copy's cannot be */
+    const isect_wide_bvh wc = *wp, *w = &wc;
     for (size_t i = 0; i < n; i++) {
         isect_hit *hit = &hits[i];
         isect__set_miss(hit);
@@ -683,9 +687,10 @@ static void simd_intersect_batch(const isect_scene *s, const isect_wide_bvh *w, 
     }
 }
 
-static void simd_occluded_batch(const isect_scene *s, const isect_wide_bvh *w, const isect_ray *rays,
+static void simd_occluded_batch(const isect_scene *s, const isect_wide_bvh *wp, const isect_ray *rays,
                                 bool *occluded, size_t n)
 {
+    const isect_wide_bvh wc = *wp, *w = &wc; /* as in simd_intersect_batch */
     for (size_t i = 0; i < n; i++) {
         isect_ray_prep r;
         simd_ray q;
