@@ -169,7 +169,8 @@ static void spatial_bin_triangles(const isect_spatial_setup *ss, const isect_pri
         const isect_prim_ref *r = &refs[i];
         const v4 lo = v4_load3(r->lo), hi = v4_load3(r->hi);
         int32_t k0[4], k1[4];
-        const bool one_slab = v4_trunc2_eq3(bin_coord(lo, origin, scale, top), bin_coord(hi, origin, scale, top), k0, k1);
+        const bool one_slab =
+            v4_trunc2_eq3(bin_coord(lo, origin, scale, top), bin_coord(hi, origin, scale, top), k0, k1);
         for (int a = 0; a < 3; a++) {
             b->enter[a][k0[a]]++;
             b->exit[a][k1[a]]++;
@@ -313,15 +314,12 @@ static size_t split_by_slab(const isect_spatial_setup *ss, int a, int32_t p, ise
     size_t j = 0;
     if (ss->all_triangles) {
         /* only axis a's slab, of the box's low or high end: slabs_of's lane
-         * a (the same float operations, in scalar form), about half the
-         * instructions (on Crytek Sponza the two passes were most of the
-         * time of a round's spatial splits) */
+         * a (bin_coord1), about half the instructions (on Crytek Sponza the
+         * two passes were most of the time of a round's spatial splits) */
         const float origin = ss->lo[a], scale = ss->inv[a], top = (float)(ISECT_SPATIAL_BINS - 1);
         for (size_t i = 0; i < n; i++) {
             const isect_prim_ref x = refs[i];
-            float c = ((enters ? x.lo[a] : x.hi[a]) - origin) * scale;
-            c = c > 0.0f ? c : 0.0f; /* v4_max(c, 0), v4_min(c, top): maxps, minps */
-            c = c < top ? c : top;
+            const float c = bin_coord1(enters ? x.lo[a] : x.hi[a], origin, scale, top);
             refs[i] = refs[j];
             refs[j] = x;
             j += (size_t)((int32_t)c < p);

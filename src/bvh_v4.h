@@ -124,5 +124,12 @@ static inline v4 bin_coord(v4 c, v4 origin, v4 scale, v4 top)
 {
     return v4_min(v4_max(v4_mul(v4_sub(c, origin), scale), v4_set1(0.0f)), top);
 }
+/* one lane of bin_coord, the same float operations (max and min in the
+ * operand order of maxps and minps) */
+static inline float bin_coord1(float c, float origin, float scale, float top)
+{
+    const float x = (c - origin) * scale, y = x > 0.0f ? x : 0.0f;
+    return y < top ? y : top;
+}
 
 #endif /* ISECT_BVH_V4_H */

@@ -51,7 +51,8 @@ static inline __m256 lane(__m128 v, int a)
 }
 
 /* The per-ray constants from the prepared ray's origin o and direction d
- * (lanes 0-2; lane 3 of o is 0, of d 1), the shear S (Sx, Sy, Sz, Sz) and the axes kx, ky, kz, in registers; org (the
+ * (lanes 0-2; lane 3 of o is 0, of d 1), the shear S (Sx, Sy, Sz, Sz) and
+ * the axes kx, ky, kz, in registers; org (the
  * origin's floats) and r's shear are read again for the broadcasts (one
  * load each). */
 static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128 d, __m128 S,
@@ -75,8 +76,8 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
      * |t*| + |o/d| for every plane of the tree, so it keeps only boxes
      * that close (in t) to meeting the ray.  Magnitudes are kept small
      * enough (< 1e18) that no product overflows or meets 0 * inf, and the
-     * bound holds only above the denormal range: a reciprocal 1/d below FLT_MIN
-     * (|d| > 2^126) carries fewer bits, so such rays take the exact test
+     * bound holds only above the denormal range: a reciprocal 1/d below
+     * FLT_MIN (|d| > 2^126) carries fewer bits, so such rays take the exact test
      * (found by fuzz_scene: a ray along -0x1.fffffep+127 from a user box's
      * face missed its hit at t = 0), and E gets an absolute 2^-140 for the
      * roundings that land in the denormal range (each at most 2^-150).

@@ -3,12 +3,14 @@
  * tightest: at the faces, edges and corners of a leaf's box.
  *
  * A scene of one triangle whose corners are corners of its bounding box
- * (so its edges lie in the box's faces; mostly flat boxes), moved to awkward coordinates and
- * scaled; rays from origins at distances 1 to 1e5 (large |o/d|: large
- * rounding errors in the slab distances) aimed exactly at its corners and
- * at float points of its edges, a third of them from beyond the triangle
- * pointing away, the triangle at t near -1 with tmin = -2.  About half of them hit the triangle (the
- * direction is rounded), within rounding of the box's boundary, where a
+ * (so its edges lie in the box's faces; mostly flat boxes), moved to
+ * awkward coordinates and scaled, with far copies of it so that it has a
+ * leaf of its own; rays from origins at distances 1 to 1e5 (large |o/d|:
+ * large rounding errors in the slab distances) aimed exactly at its
+ * corners and at float points of its edges, a third of them from beyond
+ * the triangle pointing away, the triangle at t near -1 with tmin = -2.
+ * About two thirds of them hit (the direction is rounded), within rounding
+ * of the box's boundary, where a
  * box test without its margins culls some (checked: with the fast test's
  * margin set to zero, this test fails).  Every kernel, every build quality,
  * the batch and the single-ray calls must return the scan's records bit
