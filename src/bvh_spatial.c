@@ -48,9 +48,9 @@ void isect__spatial_bins_clear(isect_spatial_bins *b)
     const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
     for (int a = 0; a < 3; a++)
         for (unsigned k = 0; k < ISECT_SPATIAL_BINS; k++) {
-            b->lo[a][k] = pinf;
-            b->hi[a][k] = ninf;
-            b->enter[a][k] = b->exit[a][k] = 0;
+            b->bin[a][k].lo = pinf;
+            b->bin[a][k].hi = ninf;
+            b->bin[a][k].enter = b->bin[a][k].exit = 0;
         }
 }
 
@@ -58,10 +58,12 @@ void isect__spatial_bins_merge(isect_spatial_bins *dst, const isect_spatial_bins
 {
     for (int a = 0; a < 3; a++)
         for (unsigned k = 0; k < ISECT_SPATIAL_BINS; k++) {
-            dst->lo[a][k] = v4_min(dst->lo[a][k], src->lo[a][k]);
-            dst->hi[a][k] = v4_max(dst->hi[a][k], src->hi[a][k]);
-            dst->enter[a][k] += src->enter[a][k];
-            dst->exit[a][k] += src->exit[a][k];
+            isect_spatial_bin *d = &dst->bin[a][k];
+            const isect_spatial_bin *q = &src->bin[a][k];
+            d->lo = v4_min(d->lo, q->lo);
+            d->hi = v4_max(d->hi, q->hi);
+            d->enter += q->enter;
+            d->exit += q->exit;
         }
 }
 
@@ -90,10 +92,44 @@ static ALWAYS_INLINE void centroid_slabs(const isect_spatial_setup *ss, v4 lo, v
     v4_trunc(bin_coord(v4_centroid(lo, hi), origin, scale, top), k);
 }
 
+static ALWAYS_INLINE void grow_bin(isect_spatial_bin *b, v4 lo, v4 hi)
+{
+    b->lo = v4_min(b->lo, lo);
+    b->hi = v4_max(b->hi, hi);
+}
+
 static ALWAYS_INLINE void grow(isect_spatial_bins *b, int a, int32_t k, v4 lo, v4 hi)
 {
-    b->lo[a][k] = v4_min(b->lo[a][k], lo);
-    b->hi[a][k] = v4_max(b->hi[a][k], hi);
+    grow_bin(&b->bin[a][k], lo, hi);
+}
+
+/* the bin at byte offset off (64 (16 a + k)) */
+static ALWAYS_INLINE isect_spatial_bin *bin_at(isect_spatial_bins *b, uint32_t off)
+{
+    return (isect_spatial_bin *)((char *)b->bin + off);
+}
+
+/* The slabs of bin coordinates cl and ch (lanes already clamped) as byte
+ * offsets of their bins, o[a] = 64 (16 a + k[a]); whether lanes 0-2 of the
+ * two are equal. */
+static ALWAYS_INLINE bool slab_offsets2(v4 cl, v4 ch, uint32_t ol[4], uint32_t oh[4])
+{
+    _Static_assert(sizeof(isect_spatial_bin) == 64 && ISECT_SPATIAL_BINS == 16, "offsets 64 (16 a + k)");
+#if defined(__SSE2__)
+    const __m128i axis = _mm_setr_epi32(0, 1024, 2048, 0);
+    const __m128i il = _mm_cvttps_epi32(cl), ih = _mm_cvttps_epi32(ch);
+    _mm_storeu_si128((__m128i *)ol, _mm_add_epi32(_mm_slli_epi32(il, 6), axis));
+    _mm_storeu_si128((__m128i *)oh, _mm_add_epi32(_mm_slli_epi32(ih, 6), axis));
+    return (_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(il, ih))) & 7) == 7;
+#else
+    int32_t kl[4], kh[4];
+    const bool eq = v4_trunc2_eq3(cl, ch, kl, kh);
+    for (int a = 0; a < 4; a++) {
+        ol[a] = 64u * (uint32_t)kl[a] + (a < 3 ? 1024u * (uint32_t)a : 0u);
+        oh[a] = 64u * (uint32_t)kh[a] + (a < 3 ? 1024u * (uint32_t)a : 0u);
+    }
+    return eq;
+#endif
 }
 
 /* The pieces of triangle v (corners; lane 3 zero) in slabs k0..k1 of axis
@@ -152,6 +188,28 @@ static ALWAYS_INLINE void fetch_corners(const isect_spatial_setup *ss, const ise
     }
 }
 
+/* A reference of a triangles-only scene that crosses a slab boundary on
+ * some axis (o0, o1: slab_offsets2 of its box's ends); out of line, so
+ * that the loop over the others (about four in five on Crytek Sponza's
+ * top nodes) keeps its values in registers. */
+static NOINLINE void bin_crossing(const isect_spatial_setup *ss, const isect_prim_ref *r, v4 lo, v4 hi,
+                                  const uint32_t o0[4], const uint32_t o1[4], isect_spatial_bins *b)
+{
+    for (int a = 0; a < 3; a++) {
+        bin_at(b, o0[a])->enter++;
+        bin_at(b, o1[a])->exit++;
+    }
+    v4 v[3];
+    float x[3][3];
+    fetch_corners(ss, r, v, x);
+    for (int a = 0; a < 3; a++) {
+        if (o0[a] == o1[a])
+            grow_bin(bin_at(b, o0[a]), lo, hi);
+        else
+            chop(ss, a, (int32_t)((o0[a] >> 6) & 15), (int32_t)((o1[a] >> 6) & 15), lo, hi, v, x[a], b);
+    }
+}
+
 /* A scene of triangles only (the common case): every axis is binned
  * without asking whether it is active, an inactive one (inv = 0) always
  * landing in its slab 0, whose counts and box no sweep reads; so a
@@ -168,27 +226,19 @@ static void spatial_bin_triangles(const isect_spatial_setup *ss, const isect_pri
     for (size_t i = begin; i < end; i += step) {
         const isect_prim_ref *r = &refs[i];
         const v4 lo = v4_load3(r->lo), hi = v4_load3(r->hi);
-        int32_t k0[4], k1[4];
+        uint32_t o0[4], o1[4];
         const bool one_slab =
-            v4_trunc2_eq3(bin_coord(lo, origin, scale, top), bin_coord(hi, origin, scale, top), k0, k1);
-        for (int a = 0; a < 3; a++) {
-            b->enter[a][k0[a]]++;
-            b->exit[a][k1[a]]++;
-        }
+            slab_offsets2(bin_coord(lo, origin, scale, top), bin_coord(hi, origin, scale, top), o0, o1);
         if (one_slab) {
-            for (int a = 0; a < 3; a++)
-                grow(b, a, k0[a], lo, hi);
+            for (int a = 0; a < 3; a++) {
+                isect_spatial_bin *q = bin_at(b, o0[a]);
+                q->enter++;
+                q->exit++;
+                grow_bin(q, lo, hi);
+            }
             continue;
         }
-        v4 v[3];
-        float x[3][3];
-        fetch_corners(ss, r, v, x);
-        for (int a = 0; a < 3; a++) {
-            if (k0[a] == k1[a])
-                grow(b, a, k0[a], lo, hi);
-            else
-                chop(ss, a, k0[a], k1[a], lo, hi, v, x[a], b);
-        }
+        bin_crossing(ss, r, lo, hi, o0, o1, b);
     }
 }
 
@@ -208,8 +258,8 @@ void isect__spatial_bin(const isect_spatial_setup *ss, const isect_prim_ref *ref
             for (int a = 0; a < 3; a++)
                 if (ss->active[a]) {
                     grow(b, a, k[a], lo, hi);
-                    b->enter[a][k[a]]++;
-                    b->exit[a][k[a]]++;
+                    b->bin[a][k[a]].enter++;
+                    b->bin[a][k[a]].exit++;
                 }
             continue;
         }
@@ -221,8 +271,8 @@ void isect__spatial_bin(const isect_spatial_setup *ss, const isect_prim_ref *ref
         for (int a = 0; a < 3; a++) {
             if (!ss->active[a])
                 continue;
-            b->enter[a][k0[a]]++;
-            b->exit[a][k1[a]]++;
+            b->bin[a][k0[a]].enter++;
+            b->bin[a][k1[a]].exit++;
             if (k0[a] == k1[a]) {
                 grow(b, a, k0[a], lo, hi);
                 continue;
@@ -259,18 +309,18 @@ isect_spatial_split isect__spatial_sweep(const isect_spatial_setup *ss, const is
         v4 lo = pinf, hi = ninf;
         size_t cnt = 0;
         for (unsigned p = ISECT_SPATIAL_BINS - 1; p >= 1; p--) {
-            lo = v4_min(lo, b->lo[a][p]);
-            hi = v4_max(hi, b->hi[a][p]);
-            cnt += b->exit[a][p];
+            lo = v4_min(lo, b->bin[a][p].lo);
+            hi = v4_max(hi, b->bin[a][p].hi);
+            cnt += b->bin[a][p].exit;
             rlo[p] = lo, rhi[p] = hi, rcnt[p] = cnt;
             rcost[p] = cnt ? half_area(lo, hi) * (double)cnt : 0.0;
         }
         lo = pinf, hi = ninf;
         cnt = 0;
         for (unsigned p = 1; p < ISECT_SPATIAL_BINS; p++) {
-            lo = v4_min(lo, b->lo[a][p - 1]);
-            hi = v4_max(hi, b->hi[a][p - 1]);
-            cnt += b->enter[a][p - 1];
+            lo = v4_min(lo, b->bin[a][p - 1].lo);
+            hi = v4_max(hi, b->bin[a][p - 1].hi);
+            cnt += b->bin[a][p - 1].enter;
             if (!cnt || !rcnt[p])
                 continue;
             const double c = half_area(lo, hi) * (double)cnt + rcost[p];

@@ -22,9 +22,17 @@
 
 #define ISECT_SPATIAL_BINS 16
 
+/* One slab's bin: the bounds of the pieces in it (lane 3 zero) and the
+ * references entering and leaving there; 64 bytes, so that the binning
+ * finds all of it from one byte offset, 64 (16 a + k). */
+typedef struct isect_spatial_bin {
+    v4 lo, hi;
+    uint32_t enter, exit;
+    uint32_t pad[6];
+} isect_spatial_bin;
+
 typedef struct isect_spatial_bins {
-    v4 lo[3][ISECT_SPATIAL_BINS], hi[3][ISECT_SPATIAL_BINS];
-    uint32_t enter[3][ISECT_SPATIAL_BINS], exit[3][ISECT_SPATIAL_BINS];
+    isect_spatial_bin bin[3][ISECT_SPATIAL_BINS];
 } isect_spatial_bins;
 
 /* The slabs of a node: bin k of axis a covers [lo + k w, lo + (k + 1) w);
