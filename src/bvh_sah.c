@@ -26,7 +26,7 @@
  *
  * Spatial splits (DEFAULT, with a split budget; Stich et al. 2009, the code
  * in bvh_spatial.c): the top rounds go on down to nodes of spatial_min
- * references (16 384, or primitives / 16 in smaller scenes), on one thread
+ * references (32 768, or primitives / 8 in smaller scenes), on one thread
  * too, and each of those nodes may be cut spatially when the object split's
  * children overlap by a quarter of its surface area or more.  A sample of
  * about 4096 of its references (every 8th at least) estimates the gain
@@ -64,10 +64,10 @@
  * built as one task */
 #define TASK_MIN ((size_t)4096)
 /* spatial splits (DEFAULT with a split budget): tried in nodes of at least
- * min(SPATIAL_TOP_MIN, primitives / 16) references, but not fewer than
+ * min(SPATIAL_TOP_MIN, primitives / 8) references, but not fewer than
  * SPATIAL_FLOOR, when the object split's children overlap by at least
  * SPATIAL_GATE of the node's surface area (see the file comment) */
-#define SPATIAL_TOP_MIN ((size_t)16384)
+#define SPATIAL_TOP_MIN ((size_t)32768)
 #define SPATIAL_FLOOR ((size_t)256)
 #define SPATIAL_GATE 0.25
 /* a node whose spatial split gains less than this over the object split
@@ -1638,7 +1638,7 @@ static size_t spatial_min_of(const isect_scene *s, size_t count, size_t max_refs
     size_t m;
     if (isect__env_size("ISECT_SPATIAL_TOP_MIN", &m))
         return m;
-    m = count / 16 < SPATIAL_TOP_MIN ? count / 16 : SPATIAL_TOP_MIN;
+    m = count / 8 < SPATIAL_TOP_MIN ? count / 8 : SPATIAL_TOP_MIN;
     return m < SPATIAL_FLOOR ? SPATIAL_FLOOR : m;
 }
 
