@@ -33,7 +33,7 @@
  * first; only past it are all of them binned, on every axis; a node whose
  * spatial split gains less than 3% tries none below it.  So scenes of small, evenly sized triangles (bunny, dragon)
  * bin no spatial split at all, and Crytek Sponza, whose floors and walls
- * cross every object split, gets them in its top five levels (2.0% more
+ * cross every object split, gets them in its top five levels (1.8% more
  * references).  A round's spatial splits are made after its object splits,
  * in place, growing the reference array (which the scene allocated with
  * room for the budget); each subtree's share of the budget is fixed when
@@ -332,6 +332,9 @@ typedef struct build_ctx {
     const isect_allocator *alloc;
     isect_prim_ref *refs;
     unsigned bins;
+    /* a node of n references gets at most max(4, n / refs_per_bin) bins:
+     * 4 for DEFAULT, 1 for HIGH (see do_split) */
+    unsigned refs_per_bin;
     unsigned max_leaf;
     /* DEFAULT, built only to be collapsed into the wide tree: a node of
      * at most max_leaf references is a leaf, no split evaluated (see
@@ -926,9 +929,15 @@ static split do_split(const build_ctx *ctx, binset *bins, size_t begin, size_t e
         in_float &= nb->hi[k] - nb->lo[k] <= FLOAT_AREA_MAX; /* false for NaN and infinities too */
     }
 
+    /* DEFAULT: about four references a bin in the smaller nodes (at least
+     * 4 bins).  Against one a bin (n bins below 32), Crytek Sponza, bunny
+     * and dragon built in 6-8% fewer instructions and traced in the same
+     * or (Sponza primary and diffuse, 1.5%) fewer; HIGH keeps one a bin
+     * (Sponza primary +3% with four; callgrind, BENCHMARKS.md) */
     unsigned nbins = ctx->bins;
-    if (n < nbins)
-        nbins = n < 4 ? 4 : (unsigned)n;
+    const size_t per_bin = n / ctx->refs_per_bin;
+    if (per_bin < nbins)
+        nbins = per_bin < 4 ? 4 : (unsigned)per_bin;
     bs.nb = nbins;
     for (int a = 0; a < 3; a++) {
         bs.lo[a] = cb->lo[a];
@@ -1340,6 +1349,7 @@ size_t isect__bvh_sah_subtree(isect_prim_ref *refs, size_t n, const bbox *nb, co
     memset(&ctx, 0, sizeof ctx);
     ctx.refs = refs;
     ctx.bins = DEFAULT_BINS;
+    ctx.refs_per_bin = 1; /* HIGH's subtrees */
     ctx.max_leaf = max_leaf;
     ctx.threads = 1;
     ctx.task_max = n;
@@ -1656,6 +1666,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     ctx.leaf_at_max = !leaf_copies && options->quality != ISECT_BUILD_HIGH;
     ctx.threads = isect__resolve_threads(options->threads);
     ctx.bins = options->quality == ISECT_BUILD_HIGH ? HIGH_BINS : DEFAULT_BINS;
+    ctx.refs_per_bin = options->quality == ISECT_BUILD_HIGH ? 1 : 4;
     if (ctx.threads > 1) {
         size_t per = count / (16 * (size_t)ctx.threads);
         ctx.task_max = per > TASK_MIN ? per : TASK_MIN;
