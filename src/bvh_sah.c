@@ -1401,27 +1401,35 @@ typedef struct spatial_mem {
     size_t g_cap;
 } spatial_mem;
 
-/* the box and centroid box of refs[begin, end) (bounds_of, 4-wide) */
-static void fold_bounds(const isect_prim_ref *refs, size_t begin, size_t end, bbox *b, bbox *c)
+/* a box and centroid box being folded, 4-wide (bounds_of's order) */
+typedef struct fold {
+    v4 lo, hi, clo, chi;
+} fold;
+
+static void fold_init(fold *f)
 {
-    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
-    v4 lo = pinf, hi = ninf, clo = pinf, chi = ninf;
-    for (size_t i = begin; i < end; i++) {
+    f->lo = f->clo = v4_set1(INFINITY);
+    f->hi = f->chi = v4_set1(-INFINITY);
+}
+
+/* fold refs[0, n) into f, in order */
+static void fold_refs(fold *f, const isect_prim_ref *refs, size_t n)
+{
+    v4 lo = f->lo, hi = f->hi, clo = f->clo, chi = f->chi;
+    for (size_t i = 0; i < n; i++) {
         const v4 l = v4_load3(refs[i].lo), h = v4_load3(refs[i].hi), ce = v4_centroid(l, h);
         lo = v4_min(lo, l);
         hi = v4_max(hi, h);
         clo = v4_min(clo, ce);
         chi = v4_max(chi, ce);
     }
-    v4_to_box(lo, hi, b);
-    v4_to_box(clo, chi, c);
+    f->lo = lo, f->hi = hi, f->clo = clo, f->chi = chi;
 }
 
-/* the boxes and centroid boxes of refs[begin, mid) and refs[mid, end) */
-static void children_bounds(const isect_prim_ref *refs, size_t begin, size_t mid, size_t end, split *sp)
+static void fold_out(const fold *f, bbox *b, bbox *c)
 {
-    fold_bounds(refs, begin, mid, &sp->lb, &sp->lc);
-    fold_bounds(refs, mid, end, &sp->rb, &sp->rc);
+    v4_to_box(f->lo, f->hi, b);
+    v4_to_box(f->clo, f->chi, c);
 }
 
 typedef struct apply_job {
@@ -1458,11 +1466,24 @@ static void cut_range(void *p, size_t begin, size_t end)
             continue;
         size_t nl, extra;
         const isect_prim_ref *tail;
-        if (isect__spatial_cut(&sp->ss, &sp->ssp, ctx->refs + j->begin, j->end - j->begin, sp->mid, sp->cross_end,
-                               aj->work + sp->work, &nl, &extra, &tail)) {
+        isect_prim_ref *refs = ctx->refs + j->begin;
+        const size_t n = j->end - j->begin;
+        if (isect__spatial_cut(&sp->ss, &sp->ssp, refs, n, sp->mid, sp->cross_end, aj->work + sp->work, &nl, &extra,
+                               &tail)) {
             sp->mid = nl;
             sp->extra = extra;
             sp->tail = (size_t)(tail - aj->work);
+            /* the children's boxes, in the order of the array they will
+             * be: the left refs[0, nl), the right refs[nl, n) and then the
+             * pieces waiting at tail */
+            fold f;
+            fold_init(&f);
+            fold_refs(&f, refs, nl);
+            fold_out(&f, &sp->lb, &sp->lc);
+            fold_init(&f);
+            fold_refs(&f, refs + nl, n - nl);
+            fold_refs(&f, tail, extra);
+            fold_out(&f, &sp->rb, &sp->rc);
         } else {
             sp->spatial = false;
             sp->mid = partition(ctx->refs, j->begin, j->end, &sp->obs, sp->oaxis, sp->oplane, sp, false);
@@ -1558,8 +1579,7 @@ static bool apply_spatial(build_ctx *ctx, job *v, size_t m, job_list *tasks, ise
         seg_end = j->begin;
         j->begin = begin;
         j->end = begin + n + j->sp.extra;
-        j->sp.mid = begin + j->sp.mid;
-        children_bounds(ctx->refs, j->begin, j->sp.mid, j->end, &j->sp);
+        j->sp.mid = begin + j->sp.mid; /* (the children's boxes are cut_range's) */
     }
     *used += growth;
     /* everything else after a split node moves with it */
