@@ -355,6 +355,24 @@ static ALWAYS_INLINE void enter_leave(const isect_spatial_setup *ss, int a, cons
     *k1 = l[a];
 }
 
+/* exchange *a and *b (possibly the same), two 16-byte moves each way */
+static ALWAYS_INLINE void swap_refs(isect_prim_ref *a, isect_prim_ref *b)
+{
+#if defined(__SSE2__)
+    _Static_assert(sizeof(isect_prim_ref) == 32, "two 16-byte halves");
+    const __m128i a0 = _mm_loadu_si128((const __m128i *)a), a1 = _mm_loadu_si128((const __m128i *)a + 1);
+    const __m128i b0 = _mm_loadu_si128((const __m128i *)b), b1 = _mm_loadu_si128((const __m128i *)b + 1);
+    _mm_storeu_si128((__m128i *)a, b0);
+    _mm_storeu_si128((__m128i *)a + 1, b1);
+    _mm_storeu_si128((__m128i *)b, a0);
+    _mm_storeu_si128((__m128i *)b + 1, a1);
+#else
+    const isect_prim_ref t = *a;
+    *a = *b;
+    *b = t;
+#endif
+}
+
 /* Reorder refs[0, n) so that those with (enters ? k0 : k1) < p come first
  * (a branch-free Lomuto pass: each element swapped with the first of the
  * others, which keeps [0, j) taken and [j, i) not); returns their count. */
@@ -367,11 +385,12 @@ static size_t split_by_slab(const isect_spatial_setup *ss, int a, int32_t p, ise
          * a (bin_coord1), about half the instructions (on Crytek Sponza the
          * two passes were most of the time of a round's spatial splits) */
         const float origin = ss->lo[a], scale = ss->inv[a], top = (float)(ISECT_SPATIAL_BINS - 1);
+        const float *coord = enters ? refs[0].lo + a : refs[0].hi + a;
         for (size_t i = 0; i < n; i++) {
-            const isect_prim_ref x = refs[i];
-            const float c = bin_coord1(enters ? x.lo[a] : x.hi[a], origin, scale, top);
-            refs[i] = refs[j];
-            refs[j] = x;
+            /* the coordinate read from the array, not from the copy (which
+             * a run-time axis would keep on the stack) */
+            const float c = bin_coord1(*(const float *)((const char *)coord + i * sizeof *refs), origin, scale, top);
+            swap_refs(&refs[i], &refs[j]);
             j += (size_t)((int32_t)c < p);
         }
         return j;
