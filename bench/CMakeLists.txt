@@ -19,3 +19,12 @@ set_target_properties(width_compare PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_
 # (the shared VMs' slower state, BENCHMARKS.md "Per-ray overhead").
 add_executable(memops_probe ${CMAKE_CURRENT_SOURCE_DIR}/memops_probe.c)
 set_target_properties(memops_probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+# tree_hash: a hash of the committed wide tree per quality and thread count
+# (builder changes that must keep the trees are checked with it).
+add_executable(tree_hash ${CMAKE_CURRENT_SOURCE_DIR}/tree_hash.c
+               ${PROJECT_SOURCE_DIR}/tools/mesh.c ${PROJECT_SOURCE_DIR}/tools/obj_load.c
+               ${PROJECT_SOURCE_DIR}/tools/ply_load.c)
+target_include_directories(tree_hash PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tools)
+target_link_libraries(tree_hash PRIVATE isect_static ZLIB::ZLIB m)
+target_compile_definitions(tree_hash PRIVATE _GNU_SOURCE)
+set_target_properties(tree_hash PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
