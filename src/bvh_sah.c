@@ -124,7 +124,7 @@ static void bins_merge(binset *dst, const binset *src, unsigned nb)
 /* The bins of one reference's centroid on each axis, as byte offsets
  * into a binset's lo array (and, at the same offsets, into hi and n):
  * 16 k[a] + 16 MAX_BINS a.  Addressing a bin then takes no index
- * arithmetic (callgrind, Crytek Sponza's build: 52 -> 44 instructions a
+ * arithmetic (callgrind, Crytek Sponza's build: 52 -> 47 instructions a
  * reference). */
 static ALWAYS_INLINE void bin_offsets(v4 lo, v4 hi, bool clamp, v4 origin, v4 scale, v4 top, uint32_t off[4])
 {
@@ -518,8 +518,8 @@ static best_split sweep_double(const binset *b, const bin_setup *bs, size_t n)
  * first least key wins (the lower axis and plane).  With SSE2 the least
  * cost is found four planes at a time, a plane without references on a
  * side costing +inf, and only the planes of exactly that cost are then
- * compared by imbalance (on Crytek Sponza's build the key per plane was
- * half the sweep's instructions). */
+ * compared by imbalance (on Crytek Sponza's build the key per plane had
+ * been over a third of the sweep's instructions). */
 static best_split sweep_float(const binset *b, const bin_setup *bs, size_t n)
 {
     const unsigned nb = bs->nb;
@@ -704,10 +704,10 @@ static inline unsigned popcount64(uint64_t x)
 }
 
 /* Bit b of the result: refs[first + step * b] goes right (goes_left false),
- * for b < count (a multiple of 4 when SSE2 takes it); step is 1 or -1.
- * With SSE2 and no clamping, four references at a time, the same float
- * operations lane by lane as goes_left (so the same sides; callgrind,
- * Crytek Sponza: 15 -> 7 instructions a reference). */
+ * for b < count <= 64; step is 1 or -1.  With SSE2 and no clamping, four
+ * references at a time (the last count % 4 one at a time), the same float
+ * operations lane by lane as goes_left, so the same sides (callgrind,
+ * Crytek Sponza's build: 1033 -> 1002M instructions). */
 static ALWAYS_INLINE uint64_t right_mask(const isect_prim_ref *refs, size_t first, ptrdiff_t step, unsigned count,
                                          int a, float origin, float scale, float pl, bool clamp)
 {

@@ -14,6 +14,8 @@
  */
 #include "bvh_spatial.h"
 
+#include <stddef.h>
+
 /* an axis is cut only when the node is at least this fraction of its
  * longest extent along it (as bvh_sbvh.c) */
 #define SPATIAL_MIN_EXTENT 0.25f
@@ -385,11 +387,12 @@ static size_t split_by_slab(const isect_spatial_setup *ss, int a, int32_t p, ise
          * a (bin_coord1), about half the instructions (on Crytek Sponza the
          * two passes were most of the time of a round's spatial splits) */
         const float origin = ss->lo[a], scale = ss->inv[a], top = (float)(ISECT_SPATIAL_BINS - 1);
-        const float *coord = enters ? refs[0].lo + a : refs[0].hi + a;
+        const char *coord = (const char *)refs + (enters ? offsetof(isect_prim_ref, lo) : offsetof(isect_prim_ref, hi)) +
+                            (size_t)a * sizeof(float);
         for (size_t i = 0; i < n; i++) {
             /* the coordinate read from the array, not from the copy (which
              * a run-time axis would keep on the stack) */
-            const float c = bin_coord1(*(const float *)((const char *)coord + i * sizeof *refs), origin, scale, top);
+            const float c = bin_coord1(*(const float *)(coord + i * sizeof *refs), origin, scale, top);
             swap_refs(&refs[i], &refs[j]);
             j += (size_t)((int32_t)c < p);
         }
