@@ -128,16 +128,7 @@ static void bins_merge(binset *dst, const binset *src, unsigned nb)
  * reference). */
 static ALWAYS_INLINE void bin_offsets(v4 lo, v4 hi, bool clamp, v4 origin, v4 scale, v4 top, uint32_t off[4])
 {
-    const v4 c = bin_coord(centroid_of(lo, hi, clamp), origin, scale, top);
-#if defined(__SSE2__)
-    const __m128i axis = _mm_setr_epi32(0, 16 * MAX_BINS, 32 * MAX_BINS, 0);
-    _mm_storeu_si128((__m128i *)off, _mm_add_epi32(_mm_slli_epi32(_mm_cvttps_epi32(c), 4), axis));
-#else
-    int32_t k[4];
-    v4_trunc(c, k);
-    for (int a = 0; a < 4; a++)
-        off[a] = 16u * (uint32_t)k[a] + (a < 3 ? 16u * MAX_BINS * (uint32_t)a : 0u);
-#endif
+    v4_offsets(bin_coord(centroid_of(lo, hi, clamp), origin, scale, top), 4, 16 * MAX_BINS, off);
 }
 
 /* grow the bin at off[a] of each axis a of b by the box (lo, hi) */
@@ -397,12 +388,6 @@ static inline float centroid_axis(const isect_prim_ref *r, int a)
     return 0.5f * clamp_half(r->lo[a]) + 0.5f * clamp_half(r->hi[a]);
 }
 
-static inline void swap_ref(isect_prim_ref *a, isect_prim_ref *b)
-{
-    isect_prim_ref t = *a;
-    *a = *b;
-    *b = t;
-}
 
 /* Reorder refs[begin, end) so that refs[k] has the k-th smallest centroid on
  * `axis`, smaller ones before, larger after (Hoare's selection with a
@@ -420,9 +405,9 @@ static void select_nth(isect_prim_ref *refs, size_t begin, size_t end, size_t k,
         while (i < gt) {
             float x = centroid_axis(&refs[i], axis);
             if (x < p)
-                swap_ref(&refs[lt++], &refs[i++]);
+                swap_refs(&refs[lt++], &refs[i++]);
             else if (x > p)
-                swap_ref(&refs[i], &refs[--gt]);
+                swap_refs(&refs[i], &refs[--gt]);
             else
                 i++;
         }
@@ -753,7 +738,7 @@ static ALWAYS_INLINE size_t partition_impl(isect_prim_ref *refs, size_t begin, s
             have_r = true;
         }
         while (lm && rm) {
-            swap_ref(&refs[i + (size_t)ctz64(lm)], &refs[j - 1 - (size_t)ctz64(rm)]);
+            swap_refs(&refs[i + (size_t)ctz64(lm)], &refs[j - 1 - (size_t)ctz64(rm)]);
             lm &= lm - 1;
             rm &= rm - 1;
         }
@@ -789,7 +774,7 @@ static ALWAYS_INLINE size_t partition_impl(isect_prim_ref *refs, size_t begin, s
             const size_t q = l[1] ? 64 + hibit64(l[1]) : hibit64(l[0]);
             if (p > q)
                 break;
-            swap_ref(&refs[i + p], &refs[i + q]);
+            swap_refs(&refs[i + p], &refs[i + q]);
             r[p >> 6] &= ~((uint64_t)1 << (p & 63));
             l[q >> 6] &= ~((uint64_t)1 << (q & 63));
         }
@@ -1640,20 +1625,13 @@ typedef struct root_bounds_job {
 static void root_bounds_range(void *p, size_t begin, size_t end)
 {
     root_bounds_job *j = p;
-    const v4 pinf = v4_set1(INFINITY), ninf = v4_set1(-INFINITY);
     /* one chunk a call, except on one thread (the whole range at once) */
     for (size_t cb = begin; cb < end; cb += j->chunk) {
         const size_t ce = end - cb < j->chunk ? end : cb + j->chunk;
-        v4 lo = pinf, hi = ninf, clo = pinf, chi = ninf;
-        for (size_t i = cb; i < ce; i++) {
-            v4 l = v4_load3(j->refs[i].lo), h = v4_load3(j->refs[i].hi), c = v4_centroid(l, h);
-            lo = v4_min(lo, l);
-            hi = v4_max(hi, h);
-            clo = v4_min(clo, c);
-            chi = v4_max(chi, c);
-        }
-        v4_to_box(lo, hi, &j->b[cb / j->chunk]);
-        v4_to_box(clo, chi, &j->c[cb / j->chunk]);
+        fold f;
+        fold_init(&f);
+        fold_refs(&f, j->refs + cb, ce - cb);
+        fold_out(&f, &j->b[cb / j->chunk], &j->c[cb / j->chunk]);
     }
 }
 

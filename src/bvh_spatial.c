@@ -118,19 +118,14 @@ static ALWAYS_INLINE bool slab_offsets2(v4 cl, v4 ch, uint32_t ol[4], uint32_t o
 {
     _Static_assert(sizeof(isect_spatial_bin) == 64 && ISECT_SPATIAL_BINS == 16, "offsets 64 (16 a + k)");
 #if defined(__SSE2__)
-    const __m128i axis = _mm_setr_epi32(0, 1024, 2048, 0);
-    const __m128i il = _mm_cvttps_epi32(cl), ih = _mm_cvttps_epi32(ch);
-    _mm_storeu_si128((__m128i *)ol, _mm_add_epi32(_mm_slli_epi32(il, 6), axis));
-    _mm_storeu_si128((__m128i *)oh, _mm_add_epi32(_mm_slli_epi32(ih, 6), axis));
+    const __m128i il = v4_offsets_si(cl, 6, 1024), ih = v4_offsets_si(ch, 6, 1024);
+    _mm_storeu_si128((__m128i *)ol, il);
+    _mm_storeu_si128((__m128i *)oh, ih);
     return (_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(il, ih))) & 7) == 7;
 #else
-    int32_t kl[4], kh[4];
-    const bool eq = v4_trunc2_eq3(cl, ch, kl, kh);
-    for (int a = 0; a < 4; a++) {
-        ol[a] = 64u * (uint32_t)kl[a] + (a < 3 ? 1024u * (uint32_t)a : 0u);
-        oh[a] = 64u * (uint32_t)kh[a] + (a < 3 ? 1024u * (uint32_t)a : 0u);
-    }
-    return eq;
+    v4_offsets(cl, 6, 1024, ol);
+    v4_offsets(ch, 6, 1024, oh);
+    return ol[0] == oh[0] && ol[1] == oh[1] && ol[2] == oh[2];
 #endif
 }
 
@@ -355,24 +350,6 @@ static ALWAYS_INLINE void enter_leave(const isect_spatial_setup *ss, int a, cons
     }
     *k0 = e[a];
     *k1 = l[a];
-}
-
-/* exchange *a and *b (possibly the same), two 16-byte moves each way */
-static ALWAYS_INLINE void swap_refs(isect_prim_ref *a, isect_prim_ref *b)
-{
-#if defined(__SSE2__)
-    _Static_assert(sizeof(isect_prim_ref) == 32, "two 16-byte halves");
-    const __m128i a0 = _mm_loadu_si128((const __m128i *)a), a1 = _mm_loadu_si128((const __m128i *)a + 1);
-    const __m128i b0 = _mm_loadu_si128((const __m128i *)b), b1 = _mm_loadu_si128((const __m128i *)b + 1);
-    _mm_storeu_si128((__m128i *)a, b0);
-    _mm_storeu_si128((__m128i *)a + 1, b1);
-    _mm_storeu_si128((__m128i *)b, a0);
-    _mm_storeu_si128((__m128i *)b + 1, a1);
-#else
-    const isect_prim_ref t = *a;
-    *a = *b;
-    *b = t;
-#endif
 }
 
 /* Reorder refs[0, n) so that those with (enters ? k0 : k1) < p come first

@@ -39,13 +39,18 @@ static inline v4 v4_mul(v4 a, v4 b) { return _mm_mul_ps(a, b); }
 static inline void v4_store(float *p, v4 a) { _mm_storeu_ps(p, a); }
 /* truncation of lanes already clamped to [0, nb - 1] */
 static inline void v4_trunc(v4 a, int32_t out[4]) { _mm_storeu_si128((__m128i *)out, _mm_cvttps_epi32(a)); }
-/* both truncations; whether lanes 0-2 of the two are equal */
-static inline bool v4_trunc2_eq3(v4 a, v4 b, int32_t ka[4], int32_t kb[4])
+/* The truncations k of lanes already clamped to [0, nb - 1] as the byte
+ * offsets (k << shift) + a * stride of a bin of axis a in an array of
+ * per-axis bins (lane 3: k << shift); the binned builders address their
+ * bins with these, no index arithmetic per axis. */
+static inline __m128i v4_offsets_si(v4 c, int shift, uint32_t stride)
 {
-    const __m128i ia = _mm_cvttps_epi32(a), ib = _mm_cvttps_epi32(b);
-    _mm_storeu_si128((__m128i *)ka, ia);
-    _mm_storeu_si128((__m128i *)kb, ib);
-    return (_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(ia, ib))) & 7) == 7;
+    const __m128i axis = _mm_setr_epi32(0, (int)stride, (int)(2 * stride), 0);
+    return _mm_add_epi32(_mm_sll_epi32(_mm_cvttps_epi32(c), _mm_cvtsi32_si128(shift)), axis);
+}
+static inline void v4_offsets(v4 c, int shift, uint32_t stride, uint32_t off[4])
+{
+    _mm_storeu_si128((__m128i *)off, v4_offsets_si(c, shift, stride));
 }
 /* the half areas (e0 e1 + e2 e0) + e1 e2 of the four boxes of extents
  * e[0..3], one per lane (the SSE2 sweeps' four planes at a time) */
@@ -82,11 +87,12 @@ static inline void v4_trunc(v4 a, int32_t out[4])
     for (int k = 0; k < 4; k++)
         out[k] = (int32_t)a.f[k];
 }
-static inline bool v4_trunc2_eq3(v4 a, v4 b, int32_t ka[4], int32_t kb[4])
+static inline void v4_offsets(v4 c, int shift, uint32_t stride, uint32_t off[4])
 {
-    v4_trunc(a, ka);
-    v4_trunc(b, kb);
-    return ka[0] == kb[0] && ka[1] == kb[1] && ka[2] == kb[2];
+    int32_t k[4];
+    v4_trunc(c, k);
+    for (int a = 0; a < 4; a++)
+        off[a] = ((uint32_t)k[a] << shift) + (a < 3 ? stride * (uint32_t)a : 0u);
 }
 /* (e0 e1 + e2 e0) + e1 e2, half the area of a box of extents e; the SSE2
  * sweeps compute it four boxes at a time, lane-wise, with the same operations */
@@ -118,6 +124,24 @@ static inline void v4_to_box(v4 lo, v4 hi, bbox *b)
     memcpy(b->lo, t, sizeof b->lo);
     v4_store(t, hi);
     memcpy(b->hi, t, sizeof b->hi);
+}
+
+/* exchange *a and *b (possibly the same): two 16-byte moves each way */
+static ALWAYS_INLINE void swap_refs(isect_prim_ref *a, isect_prim_ref *b)
+{
+#if defined(__SSE2__)
+    _Static_assert(sizeof(isect_prim_ref) == 32, "two 16-byte halves");
+    const __m128i a0 = _mm_loadu_si128((const __m128i *)a), a1 = _mm_loadu_si128((const __m128i *)a + 1);
+    const __m128i b0 = _mm_loadu_si128((const __m128i *)b), b1 = _mm_loadu_si128((const __m128i *)b + 1);
+    _mm_storeu_si128((__m128i *)a, b0);
+    _mm_storeu_si128((__m128i *)a + 1, b1);
+    _mm_storeu_si128((__m128i *)b, a0);
+    _mm_storeu_si128((__m128i *)b + 1, a1);
+#else
+    const isect_prim_ref t = *a;
+    *a = *b;
+    *b = t;
+#endif
 }
 
 /* the bin coordinate of centroid c on every axis, clamped to [0, nb - 1]
