@@ -269,6 +269,8 @@ typedef struct split {
     /* apply_spatial's bookkeeping: the crossing range's end, the node's
      * slots in the work array, and its pieces waiting there */
     size_t cross_end, work, extra, tail;
+    /* and the boxes of its references below the plane and above it */
+    fold below, above;
 } split;
 
 /* A node of the top rounds, or a subtree task. */
@@ -1409,37 +1411,218 @@ typedef struct spatial_mem {
     size_t max_refs; /* the budget: never more references than this */
     grown *g;
     size_t g_cap;
+    /* the reorder's blocks, nodes and merge items (reorder_pass) */
+    struct reorder_block *blocks;
+    size_t blocks_cap;
+    struct reorder_node *nodes;
+    size_t nodes_cap;
+    struct merge_item *items;
+    size_t items_cap;
 } spatial_mem;
 
-/* a box and centroid box being folded, 4-wide (bounds_of's order) */
-typedef struct fold {
-    v4 lo, hi, clo, chi;
-} fold;
+/*
+ * The reorder of the round's spatially split nodes (isect__spatial_split_block
+ * in bvh_spatial.h), on the threads even for one node: each of its two
+ * passes partitions the nodes in blocks of REORDER_BLOCK references, each
+ * block on its own, and then merges each node's blocks, the i-th reference
+ * of the first side found after the node's boundary exchanged with the
+ * i-th of the second side before it.  The order the passes leave depends
+ * on REORDER_BLOCK, never on the thread count.  The blocks fold the
+ * references that will not move again (pass one: those above the plane,
+ * pass two: those below it) while they are in the cache, for the
+ * children's boxes.
+ */
+#define REORDER_BLOCK ((size_t)4096)
+/* the exchanges a merge item makes at most; with fewer in all, one thread */
+#define MERGE_CHUNK ((size_t)16384)
 
-static void fold_init(fold *f)
-{
-    f->lo = f->clo = v4_set1(INFINITY);
-    f->hi = f->chi = v4_set1(-INFINITY);
-}
+typedef struct reorder_block {
+    job *node;
+    size_t begin, n; /* its references, ctx->refs[begin, begin + n) */
+    size_t first;    /* after its pass: its references taken first */
+    fold f;          /* the boxes of those the pass folds */
+} reorder_block;
 
-/* fold refs[0, n) into f, in order */
-static void fold_refs(fold *f, const isect_prim_ref *refs, size_t n)
+typedef struct reorder_node {
+    job *j;
+    size_t kb, ke;        /* its blocks */
+    size_t first, swaps;  /* the pass's first side, and the exchanges the merge makes */
+} reorder_node;
+
+typedef struct merge_item {
+    const reorder_node *node;
+    size_t i0, i1; /* the exchanges it makes */
+} merge_item;
+
+typedef struct reorder_job {
+    const build_ctx *ctx;
+    bool enters; /* the first pass */
+    reorder_block *blocks;
+    const merge_item *items;
+} reorder_job;
+
+static void reorder_blocks_range(void *p, size_t begin, size_t end)
 {
-    v4 lo = f->lo, hi = f->hi, clo = f->clo, chi = f->chi;
-    for (size_t i = 0; i < n; i++) {
-        const v4 l = v4_load3(refs[i].lo), h = v4_load3(refs[i].hi), ce = v4_centroid(l, h);
-        lo = v4_min(lo, l);
-        hi = v4_max(hi, h);
-        clo = v4_min(clo, ce);
-        chi = v4_max(chi, ce);
+    const reorder_job *rj = p;
+    for (size_t i = begin; i < end; i++) {
+        reorder_block *b = &rj->blocks[i];
+        const split *sp = &b->node->sp;
+        isect_prim_ref *refs = rj->ctx->refs + b->begin;
+        b->first = isect__spatial_split_block(&sp->ss, &sp->ssp, rj->enters, refs, b->n);
+        fold_init(&b->f);
+        if (rj->enters)
+            fold_refs(&b->f, refs + b->first, b->n - b->first);
+        else
+            fold_refs(&b->f, refs, b->first);
     }
-    f->lo = lo, f->hi = hi, f->clo = clo, f->chi = chi;
 }
 
-static void fold_out(const fold *f, bbox *b, bbox *c)
+/* Block b's references on the wrong side of its node's boundary m (all
+ * relative to the node's start): [*s0, *s1) of the second side, before m,
+ * and [*f0, *f1) of the first side, at or after it. */
+static inline void out_of_place(const reorder_block *b, size_t base, size_t m, size_t *s0, size_t *s1, size_t *f0,
+                                size_t *f1)
 {
-    v4_to_box(f->lo, f->hi, b);
-    v4_to_box(f->clo, f->chi, c);
+    const size_t start = b->begin - base, cut = start + b->first, end = start + b->n;
+    *s0 = cut;
+    *s1 = cut < m ? (end < m ? end : m) : cut;
+    *f0 = start > m ? start : m;
+    *f1 = cut > *f0 ? cut : *f0;
+}
+
+/* a position in one side's out-of-place runs: in block k, at..end */
+typedef struct run_cursor {
+    size_t k, at, end;
+} run_cursor;
+
+/* the cursor on the i-th out-of-place reference of the second side
+ * (second) or of the first, from block k on */
+static void run_seek(const reorder_job *rj, const reorder_node *nd, bool second, size_t k, size_t i, run_cursor *c)
+{
+    const size_t base = nd->j->begin;
+    for (; k < nd->ke; k++) {
+        size_t s0, s1, f0, f1;
+        out_of_place(&rj->blocks[k], base, nd->first, &s0, &s1, &f0, &f1);
+        const size_t a = second ? s0 : f0, e = second ? s1 : f1;
+        if (i < e - a) {
+            c->k = k;
+            c->at = base + a + i;
+            c->end = base + e;
+            return;
+        }
+        i -= e - a;
+    }
+    c->k = nd->ke; /* (not reached: i is below the node's exchanges) */
+    c->at = c->end = 0;
+}
+
+static void merge_range(void *p, size_t begin, size_t end)
+{
+    const reorder_job *rj = p;
+    isect_prim_ref *refs = rj->ctx->refs;
+    for (size_t it = begin; it < end; it++) {
+        const merge_item *mi = &rj->items[it];
+        run_cursor s, f;
+        run_seek(rj, mi->node, true, mi->node->kb, mi->i0, &s);
+        run_seek(rj, mi->node, false, mi->node->kb, mi->i0, &f);
+        for (size_t i = mi->i0; i < mi->i1; i++) {
+            swap_refs(&refs[s.at], &refs[f.at]);
+            if (++s.at == s.end && i + 1 < mi->i1)
+                run_seek(rj, mi->node, true, s.k + 1, 0, &s);
+            if (++f.at == f.end && i + 1 < mi->i1)
+                run_seek(rj, mi->node, false, f.k + 1, 0, &f);
+        }
+    }
+}
+
+/* grow *a (of *cap elements of size) to at least n; false when out of memory */
+static bool reserve(const isect_allocator *alloc, void **a, size_t *cap, size_t n, size_t size)
+{
+    if (n <= *cap)
+        return true;
+    isect__free(alloc, *a);
+    *a = isect__alloc_array(alloc, n, size);
+    *cap = *a ? n : 0;
+    return *a != NULL;
+}
+
+/* One pass of the reorder of the round's spatial nodes v[0, m): the first
+ * (enters) over each node's references, sp.cross_end becoming the count of
+ * those entering below the plane and sp.above their boxes; the second
+ * over those, sp.mid becoming the count of those also leaving below it
+ * and sp.below their boxes. */
+static bool reorder_pass(const build_ctx *ctx, job *v, size_t m, bool enters, spatial_mem *mem)
+{
+    const isect_allocator *alloc = ctx->alloc;
+    size_t nn = 0, nb = 0;
+    for (size_t i = 0; i < m; i++)
+        if (v[i].sp.spatial) {
+            const size_t len = enters ? v[i].end - v[i].begin : v[i].sp.cross_end;
+            nn++;
+            nb += (len + REORDER_BLOCK - 1) / REORDER_BLOCK;
+        }
+    if (!reserve(alloc, (void **)&mem->nodes, &mem->nodes_cap, nn, sizeof *mem->nodes) ||
+        !reserve(alloc, (void **)&mem->blocks, &mem->blocks_cap, nb ? nb : 1, sizeof *mem->blocks))
+        return false;
+    nn = nb = 0;
+    for (size_t i = 0; i < m; i++) {
+        job *j = &v[i];
+        if (!j->sp.spatial)
+            continue;
+        const size_t len = enters ? j->end - j->begin : j->sp.cross_end;
+        reorder_node *nd = &mem->nodes[nn++];
+        nd->j = j;
+        nd->kb = nb;
+        for (size_t at = 0; at < len; at += REORDER_BLOCK) {
+            reorder_block *b = &mem->blocks[nb++];
+            b->node = j;
+            b->begin = j->begin + at;
+            b->n = len - at < REORDER_BLOCK ? len - at : REORDER_BLOCK;
+        }
+        nd->ke = nb;
+    }
+    reorder_job rj = {ctx, enters, mem->blocks, NULL};
+    isect__parallel_for(nb, 1, ctx->threads, reorder_blocks_range, &rj);
+    /* each node's side, boxes and exchanges */
+    size_t swaps = 0, items = 0;
+    for (size_t q = 0; q < nn; q++) {
+        reorder_node *nd = &mem->nodes[q];
+        fold f;
+        fold_init(&f);
+        nd->first = 0;
+        for (size_t k = nd->kb; k < nd->ke; k++) {
+            nd->first += mem->blocks[k].first;
+            fold_merge(&f, &mem->blocks[k].f);
+        }
+        nd->swaps = 0;
+        for (size_t k = nd->kb; k < nd->ke; k++) {
+            size_t s0, s1, f0, f1;
+            out_of_place(&mem->blocks[k], nd->j->begin, nd->first, &s0, &s1, &f0, &f1);
+            nd->swaps += s1 - s0;
+        }
+        swaps += nd->swaps;
+        items += (nd->swaps + MERGE_CHUNK - 1) / MERGE_CHUNK;
+        if (enters) {
+            nd->j->sp.cross_end = nd->first;
+            nd->j->sp.above = f;
+        } else {
+            nd->j->sp.mid = nd->first;
+            nd->j->sp.below = f;
+        }
+    }
+    if (!items)
+        return true;
+    if (!reserve(alloc, (void **)&mem->items, &mem->items_cap, items, sizeof *mem->items))
+        return false;
+    items = 0;
+    for (size_t q = 0; q < nn; q++)
+        for (size_t i0 = 0; i0 < mem->nodes[q].swaps; i0 += MERGE_CHUNK) {
+            const size_t left = mem->nodes[q].swaps - i0;
+            mem->items[items++] = (merge_item){&mem->nodes[q], i0, i0 + (left < MERGE_CHUNK ? left : MERGE_CHUNK)};
+        }
+    rj.items = mem->items;
+    isect__parallel_for(items, 1, swaps < MERGE_CHUNK ? 1 : ctx->threads, merge_range, &rj);
+    return true;
 }
 
 typedef struct apply_job {
@@ -1447,20 +1630,6 @@ typedef struct apply_job {
     job *v;
     isect_prim_ref *work;
 } apply_job;
-
-static void reorder_range(void *p, size_t begin, size_t end)
-{
-    const apply_job *aj = p;
-    for (size_t i = begin; i < end; i++) {
-        job *j = &aj->v[i];
-        if (!j->sp.spatial)
-            continue;
-        size_t mb, me;
-        isect__spatial_partition(&j->sp.ss, &j->sp.ssp, aj->ctx->refs + j->begin, j->end - j->begin, &mb, &me);
-        j->sp.mid = mb;
-        j->sp.cross_end = me;
-    }
-}
 
 /* a node's cut: sp.mid becomes its left count, sp.extra and sp.tail its
  * pieces waiting in the work array; or, with a side empty, its object
@@ -1477,21 +1646,20 @@ static void cut_range(void *p, size_t begin, size_t end)
         size_t nl, extra;
         const isect_prim_ref *tail;
         isect_prim_ref *refs = ctx->refs + j->begin;
-        const size_t n = j->end - j->begin;
-        if (isect__spatial_cut(&sp->ss, &sp->ssp, refs, n, sp->mid, sp->cross_end, aj->work + sp->work, &nl, &extra,
-                               &tail)) {
+        const size_t n = j->end - j->begin, mb = sp->mid, me = sp->cross_end;
+        if (isect__spatial_cut(&sp->ss, &sp->ssp, refs, n, mb, me, aj->work + sp->work, &nl, &extra, &tail)) {
             sp->mid = nl;
             sp->extra = extra;
             sp->tail = (size_t)(tail - aj->work);
-            /* the children's boxes, in the order of the array they will
-             * be: the left refs[0, nl), the right refs[nl, n) and then the
+            /* the children's boxes: the left the references below the
+             * plane and the left pieces, refs[mb, nl); the right the first
+             * right pieces, refs[nl, me), those above the plane and the
              * pieces waiting at tail */
-            fold f;
-            fold_init(&f);
-            fold_refs(&f, refs, nl);
+            fold f = sp->below;
+            fold_refs(&f, refs + mb, nl - mb);
             fold_out(&f, &sp->lb, &sp->lc);
-            fold_init(&f);
-            fold_refs(&f, refs + nl, n - nl);
+            f = sp->above;
+            fold_refs(&f, refs + nl, me - nl);
             fold_refs(&f, tail, extra);
             fold_out(&f, &sp->rb, &sp->rc);
         } else {
@@ -1529,9 +1697,10 @@ static bool apply_spatial(build_ctx *ctx, job *v, size_t m, job_list *tasks, ise
             return false;
     }
     /* reorder each node (sp.mid and sp.cross_end: its crossing range,
-     * relative to begin), on the threads: the nodes are disjoint */
+     * relative to begin), on the threads */
+    if (!reorder_pass(ctx, v, m, true, mem) || !reorder_pass(ctx, v, m, false, mem))
+        return false;
     apply_job aj = {ctx, v, NULL};
-    isect__parallel_for(m, 1, ctx->threads, reorder_range, &aj);
     /* each node's crossing references get 3 work slots each */
     size_t need = 0;
     for (size_t i = 0; i < m; i++)
@@ -1815,6 +1984,9 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     isect__free(alloc, ctx.par_sbins);
     isect__free(alloc, smem.work);
     isect__free(alloc, smem.g);
+    isect__free(alloc, smem.blocks);
+    isect__free(alloc, smem.nodes);
+    isect__free(alloc, smem.items);
     isect__free(alloc, frontier.v);
     isect__free(alloc, next.v);
 

@@ -386,17 +386,10 @@ static size_t split_by_slab(const isect_spatial_setup *ss, int a, int32_t p, ise
     return j;
 }
 
-void isect__spatial_partition(const isect_spatial_setup *ss, const isect_spatial_split *sp, isect_prim_ref *refs,
-                              size_t n, size_t *mb, size_t *me)
+size_t isect__spatial_split_block(const isect_spatial_setup *ss, const isect_spatial_split *sp, bool enters,
+                                  isect_prim_ref *refs, size_t n)
 {
-    const int a = sp->axis;
-    const int32_t p = (int32_t)sp->plane;
-    /* those entering below the plane, then of them those leaving below it
-     * too: [0, mb) below, [mb, me) crossing, [me, n) above (two passes
-     * without a branch per reference: a three-way partition's branches
-     * mispredicted, 10 ns a reference on Crytek Sponza) */
-    *me = split_by_slab(ss, a, p, refs, n, true);
-    *mb = split_by_slab(ss, a, p, refs, *me, false);
+    return split_by_slab(ss, sp->axis, (int32_t)sp->plane, refs, n, enters);
 }
 
 bool isect__spatial_cut(const isect_spatial_setup *ss, const isect_spatial_split *sp, isect_prim_ref *refs,

@@ -64,9 +64,16 @@ void isect__spatial_bin(const isect_spatial_setup *ss, const isect_prim_ref *ref
 isect_spatial_split isect__spatial_sweep(const isect_spatial_setup *ss, const isect_spatial_bins *b);
 /* Splitting node refs[0, n) by sp, in place, in two steps.  First the
  * references are reordered: those below the plane (in slabs, as binned),
- * then those whose box crosses it, refs[*mb, *me), then those above. */
-void isect__spatial_partition(const isect_spatial_setup *ss, const isect_spatial_split *sp, isect_prim_ref *refs,
-                              size_t n, size_t *mb, size_t *me);
+ * then those whose box crosses it, refs[mb, me), then those above.  The
+ * caller does it in two passes, each a partition made block by block (so
+ * that it can run on several threads) and then merged: the first by the
+ * slab a reference enters (me: those entering below the plane), the second,
+ * of refs[0, me), by the slab it leaves (mb).  One block of a pass:
+ * refs[0, n) reordered so that those with (enters ? the slab it enters :
+ * the slab it leaves) below sp's plane come first (a branch-free Lomuto
+ * pass); returns their count. */
+size_t isect__spatial_split_block(const isect_spatial_setup *ss, const isect_spatial_split *sp, bool enters,
+                                  isect_prim_ref *refs, size_t n);
 /* Then each crossing reference goes left or right, clipped to its side
  * (isect__clip_box), or whole when that is cheaper (the paper's
  * unsplitting), or both ways, clipped.  The left child becomes refs[0,

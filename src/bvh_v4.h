@@ -144,6 +144,46 @@ static ALWAYS_INLINE void swap_refs(isect_prim_ref *a, isect_prim_ref *b)
 #endif
 }
 
+/* A box and centroid box being folded, 4-wide (bounds_of's order). */
+typedef struct fold {
+    v4 lo, hi, clo, chi;
+} fold;
+
+static inline void fold_init(fold *f)
+{
+    f->lo = f->clo = v4_set1(INFINITY);
+    f->hi = f->chi = v4_set1(-INFINITY);
+}
+
+/* fold refs[0, n) into f, in order */
+static inline void fold_refs(fold *f, const isect_prim_ref *refs, size_t n)
+{
+    v4 lo = f->lo, hi = f->hi, clo = f->clo, chi = f->chi;
+    for (size_t i = 0; i < n; i++) {
+        const v4 l = v4_load3(refs[i].lo), h = v4_load3(refs[i].hi), ce = v4_centroid(l, h);
+        lo = v4_min(lo, l);
+        hi = v4_max(hi, h);
+        clo = v4_min(clo, ce);
+        chi = v4_max(chi, ce);
+    }
+    f->lo = lo, f->hi = hi, f->clo = clo, f->chi = chi;
+}
+
+/* fold g into f (g's values taken on ties, as if folded after f's) */
+static inline void fold_merge(fold *f, const fold *g)
+{
+    f->lo = v4_min(f->lo, g->lo);
+    f->hi = v4_max(f->hi, g->hi);
+    f->clo = v4_min(f->clo, g->clo);
+    f->chi = v4_max(f->chi, g->chi);
+}
+
+static inline void fold_out(const fold *f, bbox *b, bbox *c)
+{
+    v4_to_box(f->lo, f->hi, b);
+    v4_to_box(f->clo, f->chi, c);
+}
+
 /* the bin coordinate of centroid c on every axis, clamped to [0, nb - 1]
  * (NaN -> 0); its truncation is the bin */
 static inline v4 bin_coord(v4 c, v4 origin, v4 scale, v4 top)
