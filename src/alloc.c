@@ -5,6 +5,7 @@
  */
 #include "internal.h"
 
+#include <stdint.h>
 #include <string.h>
 
 #include <stdlib.h>
@@ -86,4 +87,49 @@ bool isect__grow_array(const isect_allocator *alloc, void **p, size_t *cap, size
     *p = n;
     *cap = c;
     return true;
+}
+
+/*
+ * The first touch of a fresh page costs the kernel its clearing: on this
+ * VM 0.7-7 GB/s, a tenth of a 2-thread build's time.  A build's threads
+ * write their arrays in small chunks taken from one counter, so two
+ * threads often touch a fresh 2 MiB page at once: the second waits for the
+ * first's fault, or clears a huge page of its own that the kernel then
+ * throws away.  Touched first here, each thread in its own whole huge
+ * pages, every page is cleared once and the clearing runs in parallel
+ * (Crytek Sponza, 2 threads: the bounds pass 6.5 -> 5.0 ms, and a quarter
+ * less processor time in it).
+ */
+#define PAGE_SIZE ((size_t)4096)
+
+typedef struct prefault_job {
+    volatile char *p;
+    size_t off, end, part; /* p[0, bytes) is [off, end) from p's huge page */
+} prefault_job;
+
+static void prefault_range(void *ctx, size_t begin, size_t end)
+{
+    const prefault_job *j = ctx;
+    for (size_t k = begin; k < end; k++) {
+        size_t b = k * j->part, e = b + j->part;
+        b = b > j->off ? b : j->off;
+        e = e < j->end ? e : j->end;
+        /* every 4 KiB page, for memory without huge pages */
+        for (size_t at = b; at < e; at = (at | (PAGE_SIZE - 1)) + 1)
+            j->p[at - j->off] = 0;
+    }
+}
+
+void isect__prefault(void *p, size_t bytes, unsigned threads)
+{
+    if (threads <= 1 || bytes < HUGE_BLOCK || !p)
+        return;
+    const uintptr_t a = (uintptr_t)p, base = a & ~(uintptr_t)(HUGE_PAGE - 1);
+    const size_t off = (size_t)(a - base), end = off + bytes;
+    size_t parts = (end + HUGE_PAGE - 1) / HUGE_PAGE; /* the huge pages it meets */
+    parts = parts < threads ? parts : threads;
+    /* one part of whole huge pages a thread */
+    const size_t part = ((end + parts - 1) / parts + HUGE_PAGE - 1) & ~(HUGE_PAGE - 1);
+    prefault_job j = {p, off, end, part};
+    isect__parallel_for((end + part - 1) / part, 1, threads, prefault_range, &j);
 }

@@ -159,6 +159,7 @@ isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim
             isect__free(&s->alloc, bvh);
             return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory for the BVH leaves");
         }
+        isect__prefault(ids, count * sizeof *ids, threads);
         ids_job ij = {refs, ids};
         isect__parallel_for(count, 65536, threads, ids_range, &ij);
     }

@@ -2030,6 +2030,12 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         }
         end = at;
     } else if (ok) {
+        /* the pool's chunks are taken in order, and at least the first
+         * 2 used / max_leaf slots (a lower bound on the nodes of a tree
+         * with leaves of at most max_leaf) will be written */
+        const size_t low = 2 * used / ctx.max_leaf;
+        isect__prefault(nodes + top_used, (low < chunks * NODE_CHUNK ? low : chunks * NODE_CHUNK) * sizeof *nodes,
+                        ctx.threads);
         pool.nodes = nodes;
         pool.first = top_used;
         pool.count = chunks;

@@ -70,6 +70,10 @@ void isect__free(const isect_allocator *alloc, void *ptr);
  * false (and *p, *cap unchanged) when out of memory. */
 bool isect__grow_array(const isect_allocator *alloc, void **p, size_t *cap, size_t used, size_t need,
                        size_t elem);
+/* Touch the pages of p[0, bytes), just allocated and about to be written
+ * by `threads` threads, each thread its own huge pages (see alloc.c);
+ * nothing on one thread or below 1 MiB.  The contents are undefined. */
+void isect__prefault(void *p, size_t bytes, unsigned threads);
 /* The default allocator (posix_memalign / free). */
 extern const isect_allocator isect__default_allocator;
 

@@ -245,6 +245,7 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
         }
     }
     unsigned threads = isect__resolve_threads(o.threads);
+    isect__prefault(refs, s->prim_count * sizeof *refs, threads);
     isect_scene_stats *st = &s->stats;
     memset(st, 0, sizeof *st);
     for (int i = 0; i < 3; i++) {

@@ -829,6 +829,8 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
         free_plan(&c);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s", oom);
     }
+    const unsigned threads = isect__resolve_threads(s->options.threads);
+    isect__prefault(c.plan, v->node_count * sizeof(node_plan), threads);
     /*
      * Parallel collapse: subtrees of at most task_max primitives are
      * planned, counted and emitted as independent tasks (each into its own
@@ -837,7 +839,6 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
      * the tree only, never on the thread count, so the wide tree is the
      * same for any number of threads.
      */
-    const unsigned threads = isect__resolve_threads(s->options.threads);
     size_t total;
     if (stats && c.bn) {
         tree_stats ts = {stats, bvh_node_area(&c.bn[v->root])};
@@ -903,6 +904,8 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
         isect__wide_release(s, w);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s", oom);
     }
+    isect__prefault(w->nodes, nodes * sizeof(isect_node8), threads);
+    isect__prefault(w->blocks, blocks * sizeof(isect_block8), threads);
     w->node_count = nodes;
     w->block_count = blocks;
     /* the top (task roots left empty), then the tasks, then the links */
