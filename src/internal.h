@@ -90,6 +90,14 @@ unsigned isect__resolve_threads(unsigned requested);
  * so this always completes. */
 typedef void (*isect_range_fn)(void *ctx, size_t begin, size_t end);
 void isect__parallel_for(size_t count, size_t chunk, unsigned threads, isect_range_fn fn, void *ctx);
+/* *team: a team of threads - 1 workers for the calling thread's
+ * parallel-fors of exactly `threads` threads until isect__team_end (the
+ * workers wait between them instead of being started for each); NULL (and
+ * the calls start their own threads) on one thread, when the thread has
+ * one already, or when no worker starts.  false when out of memory. */
+typedef struct isect_team isect_team;
+bool isect__team_begin(const isect_allocator *alloc, unsigned threads, isect_team **team);
+void isect__team_end(isect_team *t);
 
 /* -------------------------------------------------------- geometries */
 

@@ -212,6 +212,8 @@ static void bounds_range(void *ctx, size_t first, size_t last)
     }
 }
 
+static isect_status commit_build(isect_scene *s, isect_build_options o);
+
 isect_status isect_scene_commit(isect_scene *s, const isect_build_options *options)
 {
     static const char *fn = "isect_scene_commit";
@@ -229,7 +231,19 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
     if (o.quality != ISECT_BUILD_DEFAULT && o.quality != ISECT_BUILD_FAST && o.quality != ISECT_BUILD_HIGH)
         return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: unknown build quality %d", fn,
                            (int)o.quality);
+    /* the build's parallel-fors on one team of threads (parallel.c) */
+    isect_team *team = NULL;
+    if (o.accel == ISECT_ACCEL_BVH && !isect__team_begin(&s->alloc, isect__resolve_threads(o.threads), &team))
+        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory for the build threads", fn);
+    const isect_status st = commit_build(s, o);
+    isect__team_end(team);
+    return st;
+}
 
+/* isect_scene_commit on its checked options */
+static isect_status commit_build(isect_scene *s, isect_build_options o)
+{
+    static const char *fn = "isect_scene_commit";
     const size_t refs_cap = o.accel == ISECT_ACCEL_BVH ? isect__bvh_ref_capacity(&o, s->prim_count) : s->prim_count;
     isect_prim_ref *refs = isect__alloc_array(&s->alloc, refs_cap, sizeof *refs);
     if (!refs)
