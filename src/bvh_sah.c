@@ -1411,7 +1411,9 @@ typedef struct spatial_mem {
     size_t max_refs; /* the budget: never more references than this */
     grown *g;
     size_t g_cap;
-    /* the reorder's blocks, nodes and merge items (reorder_pass) */
+    /* the reorder's blocks, nodes and merge items (reorder_pass), and its
+     * block and merge item sizes (REORDER_BLOCK, MERGE_CHUNK) */
+    size_t block, merge;
     struct reorder_block *blocks;
     size_t blocks_cap;
     struct reorder_node *nodes;
@@ -1430,7 +1432,9 @@ typedef struct spatial_mem {
  * on REORDER_BLOCK, never on the thread count.  The blocks fold the
  * references that will not move again (pass one: those above the plane,
  * pass two: those below it) while they are in the cache, for the
- * children's boxes.
+ * children's boxes.  ISECT_REORDER_BLOCK and ISECT_MERGE_CHUNK in the
+ * environment (decimal counts) replace the two sizes, for tests that take
+ * every path on small scenes.
  */
 #define REORDER_BLOCK ((size_t)4096)
 /* the exchanges a merge item makes at most; with fewer in all, one thread */
@@ -1559,7 +1563,7 @@ static bool reorder_pass(const build_ctx *ctx, job *v, size_t m, bool enters, sp
         if (v[i].sp.spatial) {
             const size_t len = enters ? v[i].end - v[i].begin : v[i].sp.cross_end;
             nn++;
-            nb += (len + REORDER_BLOCK - 1) / REORDER_BLOCK;
+            nb += (len + mem->block - 1) / mem->block;
         }
     if (!reserve(alloc, (void **)&mem->nodes, &mem->nodes_cap, nn, sizeof *mem->nodes) ||
         !reserve(alloc, (void **)&mem->blocks, &mem->blocks_cap, nb ? nb : 1, sizeof *mem->blocks))
@@ -1573,11 +1577,11 @@ static bool reorder_pass(const build_ctx *ctx, job *v, size_t m, bool enters, sp
         reorder_node *nd = &mem->nodes[nn++];
         nd->j = j;
         nd->kb = nb;
-        for (size_t at = 0; at < len; at += REORDER_BLOCK) {
+        for (size_t at = 0; at < len; at += mem->block) {
             reorder_block *b = &mem->blocks[nb++];
             b->node = j;
             b->begin = j->begin + at;
-            b->n = len - at < REORDER_BLOCK ? len - at : REORDER_BLOCK;
+            b->n = len - at < mem->block ? len - at : mem->block;
         }
         nd->ke = nb;
     }
@@ -1601,7 +1605,7 @@ static bool reorder_pass(const build_ctx *ctx, job *v, size_t m, bool enters, sp
             nd->swaps += s1 - s0;
         }
         swaps += nd->swaps;
-        items += (nd->swaps + MERGE_CHUNK - 1) / MERGE_CHUNK;
+        items += (nd->swaps + mem->merge - 1) / mem->merge;
         if (enters) {
             nd->j->sp.cross_end = nd->first;
             nd->j->sp.above = f;
@@ -1616,12 +1620,12 @@ static bool reorder_pass(const build_ctx *ctx, job *v, size_t m, bool enters, sp
         return false;
     items = 0;
     for (size_t q = 0; q < nn; q++)
-        for (size_t i0 = 0; i0 < mem->nodes[q].swaps; i0 += MERGE_CHUNK) {
+        for (size_t i0 = 0; i0 < mem->nodes[q].swaps; i0 += mem->merge) {
             const size_t left = mem->nodes[q].swaps - i0;
-            mem->items[items++] = (merge_item){&mem->nodes[q], i0, i0 + (left < MERGE_CHUNK ? left : MERGE_CHUNK)};
+            mem->items[items++] = (merge_item){&mem->nodes[q], i0, i0 + (left < mem->merge ? left : mem->merge)};
         }
     rj.items = mem->items;
-    isect__parallel_for(items, 1, swaps < MERGE_CHUNK ? 1 : ctx->threads, merge_range, &rj);
+    isect__parallel_for(items, 1, swaps < mem->merge ? 1 : ctx->threads, merge_range, &rj);
     return true;
 }
 
@@ -1871,6 +1875,10 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     memset(&smem, 0, sizeof smem);
     smem.refs_cap = refs_cap;
     smem.max_refs = max_refs;
+    if (!isect__env_size("ISECT_REORDER_BLOCK", &smem.block) || !smem.block)
+        smem.block = REORDER_BLOCK;
+    if (!isect__env_size("ISECT_MERGE_CHUNK", &smem.merge) || !smem.merge)
+        smem.merge = MERGE_CHUNK;
     size_t used = count; /* references in ctx.refs (spatial splits add some) */
 
     job_list frontier = {0}, next = {0}, tasks = {0};

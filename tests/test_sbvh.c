@@ -667,7 +667,14 @@ static void test_default_spatial(tu_rng *rng)
 {
     const size_t nrays = tu_scaled(4000);
     isect_ray *rays = malloc(nrays * sizeof *rays);
-    for (int kind = 0; kind < 4; kind++) {
+    /* runs 4 and 5: kinds 0 and 2 again with the spatial reorder's blocks
+     * and merge items tiny (bvh_sah.c), so that a node has many of each */
+    for (int run = 0; run < 6; run++) {
+        const int kind = run < 4 ? run : run == 4 ? 0 : 2;
+        if (run == 4) {
+            setenv("ISECT_REORDER_BLOCK", "97", 1);
+            setenv("ISECT_MERGE_CHUNK", "13", 1);
+        }
         tscene t = {0};
         const char *name = "";
         /* the parallel binning needs nodes of 2^15 references */
@@ -696,6 +703,8 @@ static void test_default_spatial(tu_rng *rng)
                       refs, valid_count(&st));
         ts_free(&t);
     }
+    unsetenv("ISECT_REORDER_BLOCK");
+    unsetenv("ISECT_MERGE_CHUNK");
     free(rays);
 
     /* the budget: none for a negative one or ISECT_SPATIAL_TOP_MIN=0, a
