@@ -91,14 +91,14 @@ bool isect__grow_array(const isect_allocator *alloc, void **p, size_t *cap, size
 
 /*
  * The first touch of a fresh page costs the kernel its clearing: on this
- * VM 0.7-7 GB/s, a tenth of a 2-thread build's time.  A build's threads
+ * VM 0.65-4 GB/s on one thread, 3.5-20% of a 2-thread commit's samples.  A build's threads
  * write their arrays in small chunks taken from one counter, so two
  * threads often touch a fresh 2 MiB page at once: the second waits for the
  * first's fault, or clears a huge page of its own that the kernel then
  * throws away.  Touched first here, each thread in its own whole huge
  * pages, every page is cleared once and the clearing runs in parallel
- * (Crytek Sponza, 2 threads: the bounds pass 6.5 -> 5.0 ms, and a quarter
- * less processor time in it).
+ * (Crytek Sponza, 2 threads: the bounds pass 6.1 -> 4.6 ms, its processor
+ * time 11.0 -> 8.1 ms; BENCHMARKS.md, "Twelfth session").
  */
 #define PAGE_SIZE ((size_t)4096)
 

@@ -1539,7 +1539,8 @@ static void merge_range(void *p, size_t begin, size_t end)
     }
 }
 
-/* grow *a (of *cap elements of size) to at least n; false when out of memory */
+/* make *a (*cap elements of size; its contents are not kept) hold at least
+ * n; false when out of memory (then *a is NULL and *cap 0) */
 static bool reserve(const isect_allocator *alloc, void **a, size_t *cap, size_t n, size_t size)
 {
     if (n <= *cap)
@@ -1693,13 +1694,8 @@ static bool apply_spatial(build_ctx *ctx, job *v, size_t m, job_list *tasks, ise
         count += v[i].sp.spatial;
     if (!count)
         return true;
-    if (count > mem->g_cap) {
-        isect__free(alloc, mem->g);
-        mem->g = isect__alloc_array(alloc, count, sizeof *mem->g);
-        mem->g_cap = mem->g ? count : 0;
-        if (!mem->g)
-            return false;
-    }
+    if (!reserve(alloc, (void **)&mem->g, &mem->g_cap, count, sizeof *mem->g))
+        return false;
     /* reorder each node (sp.mid and sp.cross_end: its crossing range,
      * relative to begin), on the threads */
     if (!reorder_pass(ctx, v, m, true, mem) || !reorder_pass(ctx, v, m, false, mem))
@@ -1712,14 +1708,8 @@ static bool apply_spatial(build_ctx *ctx, job *v, size_t m, job_list *tasks, ise
             v[i].sp.work = need;
             need += 3 * (v[i].sp.cross_end - v[i].sp.mid);
         }
-    if (!mem->work || need > mem->work_cap) {
-        isect__free(alloc, mem->work);
-        need = need ? need : 1;
-        mem->work = isect__alloc_array(alloc, need, sizeof *mem->work);
-        mem->work_cap = mem->work ? need : 0;
-        if (!mem->work)
-            return false;
-    }
+    if (!reserve(alloc, (void **)&mem->work, &mem->work_cap, need ? need : 1, sizeof *mem->work))
+        return false;
     /* cut the crossing references, on the threads (each node in its own
      * work slots) */
     aj.work = mem->work;

@@ -71,7 +71,8 @@ isect_spatial_split isect__spatial_sweep(const isect_spatial_setup *ss, const is
  * of refs[0, me), by the slab it leaves (mb).  One block of a pass:
  * refs[0, n) reordered so that those with (enters ? the slab it enters :
  * the slab it leaves) below sp's plane come first (a branch-free Lomuto
- * pass); returns their count. */
+ * pass; a three-way partition's branches mispredicted, 10 ns a reference on
+ * Crytek Sponza); returns their count. */
 size_t isect__spatial_split_block(const isect_spatial_setup *ss, const isect_spatial_split *sp, bool enters,
                                   isect_prim_ref *refs, size_t n);
 /* Then each crossing reference goes left or right, clipped to its side

@@ -91,17 +91,27 @@ static long elapsed_ns(const struct timespec *t0)
     return (long)(t.tv_sec - t0->tv_sec) * 1000000000L + (t.tv_nsec - t0->tv_nsec);
 }
 
-/* spin until *v differs from old (true), or give up after TEAM_SPIN_NS */
-static bool spin_until_changed(atomic_uint *v, unsigned old)
+/* whether *v == x (equal) or *v != x (!equal), read with acquire */
+static inline bool holds(atomic_uint *v, unsigned x, bool equal)
+{
+    return (atomic_load_explicit(v, memory_order_acquire) == x) == equal;
+}
+
+/* Wait until holds(v, x, equal): spinning for up to TEAM_SPIN_NS, then
+ * asleep on cond (whoever changes *v signals it under t's lock). */
+static void team_wait(isect_team *t, pthread_cond_t *cond, atomic_uint *v, unsigned x, bool equal)
 {
     struct timespec t0;
     clock_gettime(CLOCK_MONOTONIC, &t0);
-    for (unsigned k = 1;; k++) {
-        if (atomic_load_explicit(v, memory_order_acquire) != old)
-            return true;
+    for (unsigned k = 1; !holds(v, x, equal); k++) {
         SPIN_PAUSE();
-        if (!(k & 255) && elapsed_ns(&t0) > TEAM_SPIN_NS)
-            return false;
+        if (!(k & 255) && elapsed_ns(&t0) > TEAM_SPIN_NS) {
+            pthread_mutex_lock(&t->lock);
+            while (!holds(v, x, equal))
+                pthread_cond_wait(cond, &t->lock);
+            pthread_mutex_unlock(&t->lock);
+            return;
+        }
     }
 }
 
@@ -110,12 +120,7 @@ static void *team_worker(void *arg)
     isect_team *t = arg;
     unsigned seen = 0;
     for (;;) {
-        if (!spin_until_changed(&t->generation, seen)) {
-            pthread_mutex_lock(&t->lock);
-            while (atomic_load_explicit(&t->generation, memory_order_acquire) == seen)
-                pthread_cond_wait(&t->wake, &t->lock);
-            pthread_mutex_unlock(&t->lock);
-        }
+        team_wait(t, &t->wake, &t->generation, seen, false); /* the next call */
         seen = atomic_load_explicit(&t->generation, memory_order_acquire);
         if (atomic_load_explicit(&t->quit, memory_order_acquire))
             return NULL;
@@ -145,18 +150,7 @@ static void team_run(isect_team *t, range_job *job)
     atomic_store_explicit(&t->finished, 0, memory_order_relaxed);
     team_publish(t);
     range_worker(job);
-    struct timespec t0;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
-    for (unsigned k = 1; atomic_load_explicit(&t->finished, memory_order_acquire) != t->workers; k++) {
-        SPIN_PAUSE();
-        if (!(k & 255) && elapsed_ns(&t0) > TEAM_SPIN_NS) {
-            pthread_mutex_lock(&t->lock);
-            while (atomic_load_explicit(&t->finished, memory_order_acquire) != t->workers)
-                pthread_cond_wait(&t->idle, &t->lock);
-            pthread_mutex_unlock(&t->lock);
-            break;
-        }
-    }
+    team_wait(t, &t->idle, &t->finished, t->workers, true); /* the workers' last chunks */
     t->busy = false;
 }
 

@@ -212,7 +212,7 @@ static void bounds_range(void *ctx, size_t first, size_t last)
     }
 }
 
-static isect_status commit_build(isect_scene *s, isect_build_options o);
+static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned threads);
 
 isect_status isect_scene_commit(isect_scene *s, const isect_build_options *options)
 {
@@ -232,16 +232,17 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
         return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: unknown build quality %d", fn,
                            (int)o.quality);
     /* the build's parallel-fors on one team of threads (parallel.c) */
+    const unsigned threads = isect__resolve_threads(o.threads);
     isect_team *team = NULL;
-    if (o.accel == ISECT_ACCEL_BVH && !isect__team_begin(&s->alloc, isect__resolve_threads(o.threads), &team))
+    if (o.accel == ISECT_ACCEL_BVH && !isect__team_begin(&s->alloc, threads, &team))
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory for the build threads", fn);
-    const isect_status st = commit_build(s, o);
+    const isect_status st = commit_build(s, o, threads);
     isect__team_end(team);
     return st;
 }
 
-/* isect_scene_commit on its checked options */
-static isect_status commit_build(isect_scene *s, isect_build_options o)
+/* isect_scene_commit on its checked options (threads: o.threads resolved) */
+static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned threads)
 {
     static const char *fn = "isect_scene_commit";
     const size_t refs_cap = o.accel == ISECT_ACCEL_BVH ? isect__bvh_ref_capacity(&o, s->prim_count) : s->prim_count;
@@ -258,7 +259,6 @@ static isect_status commit_build(isect_scene *s, isect_build_options o)
             return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
         }
     }
-    unsigned threads = isect__resolve_threads(o.threads);
     isect__prefault(refs, s->prim_count * sizeof *refs, threads);
     isect_scene_stats *st = &s->stats;
     memset(st, 0, sizeof *st);
