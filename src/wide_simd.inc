@@ -26,7 +26,6 @@ typedef struct simd_ray {
      * far t = b * inv - oi_far */
     __m256 inv[3], oi_near[3], oi_far[3];
     bool fast;
-    bool check_overflow; /* the quick test of leaf_test_may_overflow failed */
     /* leaf test, in the ray's permuted axes */
     __m256 okx, oky, okz, Sx, Sy, Sz;
     /* byte offsets of the kx, ky, kz coordinate rows within a block corner:
@@ -50,15 +49,10 @@ static inline __m256 lane(__m128 v, int a)
     return _mm256_permutevar8x32_ps(_mm256_castps128_ps256(v), _mm256_set1_epi32(a));
 }
 
-/* The per-ray constants from the prepared ray's origin o and direction d
- * (lanes 0-2; lane 3 of o is 0, of d 1), the shear S (Sx, Sy, Sz, Sz) and
- * the axes kx, ky, kz, in registers; org (the
- * origin's floats) and r's shear are read again for the broadcasts (one
- * load each). */
-static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128 d, __m128 S,
-                                                                  const float *org, int kx, int ky, int kz,
-                                                                  const isect_ray_prep *r, const isect_wide_bvh *w,
-                                                                  simd_ray *q)
+/* The box test's per-ray constants from the prepared ray's origin o and
+ * direction d (lanes 0-2; lane 3 of o is 0, of d 1), in registers. */
+static inline __attribute__((always_inline)) void simd_ray_box_init(__m128 o, __m128 d, const isect_wide_bvh *w,
+                                                                      simd_ray *q)
 {
     /*
      * The fast box test computes a slab distance with one FMA,
@@ -110,12 +104,6 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
         _mm_and_ps(_mm_and_ps(_mm_cmplt_ps(inv_abs, big), _mm_cmpge_ps(inv_abs, normal)), _mm_cmplt_ps(abs_o, big)));
     const int neg = _mm_movemask_ps(inv); /* signbit(inv) per axis */
     q->fast = (fast_ok == 15) & (w->max_abs < 1e18f);
-    /* the quick form of leaf_test_may_overflow's bound (wide.h): lanes 0-2
-     * |org| <= ISECT_LEAF_SAFE_ORIGIN, lane 3 |Sz| <= leaf_sz_limit (lane 3
-     * of S is Sz too; false for a NaN) */
-    const __m128 bound = _mm_blend_ps(_mm_set1_ps(ISECT_LEAF_SAFE_ORIGIN), _mm_set1_ps(w->leaf_sz_limit), 8);
-    q->check_overflow =
-        _mm_movemask_ps(_mm_cmple_ps(_mm_blend_ps(abs_o, _mm_and_ps(S, abs_mask), 8), bound)) != 15;
     /* the near and far plane arrays of each axis: hi first where the
      * direction is negative; a table by the three sign bits, not a choice
      * (gcc made a branch of the choice for x, mispredicted on incoherent
@@ -136,23 +124,16 @@ static inline __attribute__((always_inline)) void simd_ray_init(__m128 o, __m128
         q->inv_d[1] = _mm256_permute4x64_pd(inv_d, 0x55);
         q->inv_d[2] = _mm256_permute4x64_pd(inv_d, 0xAA);
     }
-    q->offx = 32L * kx;
-    q->offy = 32L * ky;
-    q->offz = 32L * kz;
-    q->okx = _mm256_set1_ps(org[kx]);
-    q->oky = _mm256_set1_ps(org[ky]);
-    q->okz = _mm256_set1_ps(org[kz]);
-    q->Sx = _mm256_set1_ps(r->Sx);
-    q->Sy = _mm256_set1_ps(r->Sy);
-    q->Sz = _mm256_set1_ps(r->Sz);
 }
 
 /*
- * isect__prepare_ray and simd_ray_init in one, the kernels' entry from the
- * caller's ray (intersect_ray, occluded_ray): the same decisions and
- * the same bits in *r (every test of the ray's validity, the axes, the
- * shear, the clamped interval), but each value loaded once and the checks
- * done on vectors.  A ray's fixed cost was about 200 instructions of the
+ * The kernels' entry from the caller's ray (intersect_ray, occluded_ray):
+ * isect__prepare_ray's validity tests and clamped interval, and the box
+ * test's constants (simd_ray_box_init), each value loaded once and the
+ * checks done on vectors; the same decisions and the same bits in *r.  The
+ * rest of the prepared ray (the axes and shear) and the leaf test's
+ * constants wait for the ray's first leaf (simd_ray_leaf_setup; q->offx is
+ * -1 until then).  A ray's fixed cost was about 200 instructions of the
  * ~750 a bunny primary ray took (callgrind), most rays there missing the
  * mesh.  False when the ray can never hit (then *r and *q are unusable),
  * exactly when isect__prepare_ray is false.
@@ -179,32 +160,92 @@ static inline __attribute__((always_inline)) bool simd_ray_setup(const isect_ray
     const int nonzero = _mm_movemask_ps(_mm_cmpneq_ps(ad, _mm_setzero_ps())) & 7;
     if ((valid != 15) | (nonzero == 0))
         return false;
+    /* the prepared ray: the interval clamped to the finite floats (maxps and
+     * minps are isect__maxf and isect__minf; lanes 0-2 pass unchanged) */
+    _mm_storeu_ps(r->ray.org, _mm_max_ps(ot, _mm_setr_ps(-INFINITY, -INFINITY, -INFINITY, -FLT_MAX)));
+    _mm_storeu_ps(r->ray.dir, _mm_min_ps(dt, _mm_setr_ps(INFINITY, INFINITY, INFINITY, FLT_MAX)));
+    const __m128 o = _mm_blend_ps(ot, _mm_setzero_ps(), 8), d = _mm_blend_ps(dt, _mm_set1_ps(1.0f), 8);
+    simd_ray_box_init(o, d, w, q);
+    q->offx = -1; /* no leaf constants yet (simd_ray_leaf_setup) */
+    return true;
+}
+
+/*
+ * Whether this ray's float leaf test could overflow on some triangle of the
+ * tree: isect__triangle_watertight then redoes the test in double, which
+ * the SIMD leaf test does not, so such rays take the scalar kernel, which
+ * gives the scan's answers.  With every corner's coordinates relative to
+ * the origin at most M (the tree's largest triangle coordinate plus the
+ * origin's), |sheared x, y| <= 2M (|Sx|, |Sy| <= 1), the edge functions are
+ * at most 8M^2, det 24M^2 and T 24|Sz|M^3, each up to a few roundings.  The
+ * test asks for 48|Sz|M^3 <= FLT_MAX / 2 with M <= 1.5e12 (so that M^3 and
+ * 48 M^2 are far inside the float range): a factor 4 over the bound, for
+ * those roundings and for the roundings of the test itself.  Rays that fail
+ * it have an origin or triangles beyond about 1e12, or a direction whose
+ * largest component is very short for the scene's size.
+ * simd_ray_leaf_setup first tries a quicker sufficient form (origin within
+ * ISECT_LEAF_SAFE_ORIGIN, |Sz| within the tree's leaf_sz_limit).
+ */
+static inline bool leaf_test_may_overflow(const isect_ray_prep *r, const isect_wide_bvh *w)
+{
+    if (w->tri_max_abs == 0.0f)
+        return false; /* no triangles (a valid one has a nonzero coordinate) */
+    const float *o = r->ray.org;
+    const float x = fabsf(o[0]), y = fabsf(o[1]), z = fabsf(o[2]); /* finite (isect__prepare_ray) */
+    const float xy = x > y ? x : y, m = w->tri_max_abs + (xy > z ? xy : z);
+    return !(m <= 1.5e12f && 48.0f * fabsf(r->Sz) * (m * m * m) <= 0.5f * FLT_MAX);
+}
+
+/*
+ * The leaf test's per-ray constants: the watertight test's axes and shear
+ * into *r, as isect__prepare_ray makes them (the same bits), and their
+ * broadcasts into *q.  The kernels make them when a ray reaches its first
+ * leaf: most rays of a primary set reach none (bunny and dragon: 63% of
+ * them, callgrind), and for those these ~50 instructions were a tenth of
+ * the ray.
+ * True when the ray's float leaf test could overflow on some triangle of
+ * the tree (then the scalar kernel takes the ray).
+ */
+static inline __attribute__((always_inline)) bool simd_ray_leaf_setup(isect_ray_prep *r, const isect_wide_bvh *w,
+                                                                      simd_ray *q)
+{
+    const float *org = r->ray.org, *dir = r->ray.dir; /* the caller's, in lanes 0-2 */
+    const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+    const __m128 ad = _mm_and_ps(_mm_loadu_ps(dir), abs_mask);
     /* the axes (isect__axes_from_bits): (ax, ax, ay) > (ay, az, az) in one compare */
     int kx, ky, kz;
     isect__axes_from_bits(_mm_movemask_ps(_mm_cmpgt_ps(_mm_shuffle_ps(ad, ad, _MM_SHUFFLE(3, 1, 0, 0)),
                                                        _mm_shuffle_ps(ad, ad, _MM_SHUFFLE(3, 2, 2, 1)))),
                           &kx, &ky, &kz);
-    const float dkz = ray->dir[kz];
-    /* the prepared ray: the interval clamped to the finite floats (maxps and
-     * minps are isect__maxf and isect__minf; lanes 0-2 pass unchanged) */
-    _mm_storeu_ps(r->ray.org, _mm_max_ps(ot, _mm_setr_ps(-INFINITY, -INFINITY, -INFINITY, -FLT_MAX)));
-    _mm_storeu_ps(r->ray.dir, _mm_min_ps(dt, _mm_setr_ps(INFINITY, INFINITY, INFINITY, FLT_MAX)));
     /* Sx = d[kx] / d[kz], Sy = d[ky] / d[kz], Sz = 1 / d[kz]: one division */
-    const __m128 S = _mm_div_ps(_mm_setr_ps(ray->dir[kx], ray->dir[ky], 1.0f, 1.0f), _mm_set1_ps(dkz));
+    const __m128 S = _mm_div_ps(_mm_setr_ps(dir[kx], dir[ky], 1.0f, 1.0f), _mm_set1_ps(dir[kz]));
     r->kx = kx;
     r->ky = ky;
     r->kz = kz;
     r->Sx = _mm_cvtss_f32(S);
     r->Sy = _mm_cvtss_f32(_mm_movehdup_ps(S));
     r->Sz = _mm_cvtss_f32(_mm_movehl_ps(S, S));
-    const __m128 o = _mm_blend_ps(ot, _mm_setzero_ps(), 8), d = _mm_blend_ps(dt, _mm_set1_ps(1.0f), 8);
-    simd_ray_init(o, d, S, ray->org, kx, ky, kz, r, w, q);
-    return true;
+    q->offx = 32L * kx;
+    q->offy = 32L * ky;
+    q->offz = 32L * kz;
+    q->okx = _mm256_set1_ps(org[kx]);
+    q->oky = _mm256_set1_ps(org[ky]);
+    q->okz = _mm256_set1_ps(org[kz]);
+    q->Sx = _mm256_set1_ps(r->Sx);
+    q->Sy = _mm256_set1_ps(r->Sy);
+    q->Sz = _mm256_set1_ps(r->Sz);
+    /* the quick form of leaf_test_may_overflow's bound: lanes 0-2
+     * |org| <= ISECT_LEAF_SAFE_ORIGIN, lane 3 |Sz| <= leaf_sz_limit (lane 3
+     * of S is Sz too; false for a NaN) */
+    const __m128 bound = _mm_blend_ps(_mm_set1_ps(ISECT_LEAF_SAFE_ORIGIN), _mm_set1_ps(w->leaf_sz_limit), 8);
+    const __m128 abs_o = _mm_and_ps(_mm_loadu_ps(org), abs_mask);
+    const bool check = _mm_movemask_ps(_mm_cmple_ps(_mm_blend_ps(abs_o, _mm_and_ps(S, abs_mask), 8), bound)) != 15;
+    return __builtin_expect(check, 0) && leaf_test_may_overflow(r, w);
 }
 
 /* Bit i set when child box i meets [tmin, tmax]; tnear receives the
  * conservative entry distances.  The rays that take this test (see
- * simd_ray_init) may have huge origins or meet huge boxes, where a plane
+ * simd_ray_box_init) may have huge origins or meet huge boxes, where a plane
  * minus the origin can exceed FLT_MAX: in float it would overflow to inf,
  * move the slab to infinity and cull a box a double-precision primitive
  * test (spheres, user geometry) hits, so the slab distances are computed in
@@ -243,7 +284,7 @@ static inline unsigned node_test(const isect_node8 *n, const simd_ray *q, __m256
     return mask;
 }
 
-/* The same with one FMA per slab (valid when q->fast; see simd_ray_init). */
+/* The same with one FMA per slab (valid when q->fast; see simd_ray_box_init). */
 static inline unsigned node_test_fast(const isect_node8 *n, const simd_ray *q, __m256 tmin, __m256 tmax,
                                       __m256 *tnear_out)
 {
@@ -503,8 +544,8 @@ static inline void simd_complete(const isect_block8 *bl, int l, const isect_ray 
 }
 
 static inline __attribute__((always_inline)) bool
-intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray *q,
-               isect_hit *best, const bool fast)
+intersect_impl(const isect_scene *s, const isect_wide_bvh *w, isect_ray_prep *r, simd_ray *q, isect_hit *best,
+               const bool fast)
 {
     best_source src = {NULL, 0};
     const __m256 tmin = _mm256_set1_ps(r->ray.tmin);
@@ -538,6 +579,11 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
             const uint32_t ntri = e.aux & 0xFF, ngen = (e.aux >> 8) & 0xFF;
+            if (__builtin_expect(q->offx < 0, 0)) {
+                /* the first leaf: *best is still the miss it came in as */
+                if (simd_ray_leaf_setup(r, w, q))
+                    return isect__wide_kernel_scalar.intersect(s, w, r, best);
+            }
             leaf_triangles_intersect(bl, ntri, q, tmin, best, &src);
             if (__builtin_expect(ngen != 0, 0) && leaf_generic_intersect(s, bl + ntri, ngen, r, best))
                 src = (best_source){NULL, 0};
@@ -552,40 +598,11 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pr
     return true;
 }
 
-/*
- * Whether this ray's float leaf test could overflow on some triangle of the
- * tree: isect__triangle_watertight then redoes the test in double, which
- * the SIMD leaf test does not, so such rays take the scalar kernel, which
- * gives the scan's answers.  With every corner's coordinates relative to
- * the origin at most M (the tree's largest triangle coordinate plus the
- * origin's), |sheared x, y| <= 2M (|Sx|, |Sy| <= 1), the edge functions are
- * at most 8M^2, det 24M^2 and T 24|Sz|M^3, each up to a few roundings.  The
- * test asks for 48|Sz|M^3 <= FLT_MAX / 2 with M <= 1.5e12 (so that M^3 and
- * 48 M^2 are far inside the float range): a factor 4 over the bound, for
- * those roundings and for the roundings of the test itself.  Rays that fail
- * it have an origin or triangles beyond about 1e12, or a direction whose
- * largest component is very short for the scene's size.  simd_ray_init
- * first tries a quicker sufficient form (origin within
- * ISECT_LEAF_SAFE_ORIGIN, |Sz| within the tree's leaf_sz_limit).
- */
-static inline bool leaf_test_may_overflow(const isect_ray_prep *r, const isect_wide_bvh *w)
-{
-    if (w->tri_max_abs == 0.0f)
-        return false; /* no triangles (a valid one has a nonzero coordinate) */
-    const float *o = r->ray.org;
-    const float x = fabsf(o[0]), y = fabsf(o[1]), z = fabsf(o[2]); /* finite (isect__prepare_ray) */
-    const float xy = x > y ? x : y, m = w->tri_max_abs + (xy > z ? xy : z);
-    return !(m <= 1.5e12f && 48.0f * fabsf(r->Sz) * (m * m * m) <= 0.5f * FLT_MAX);
-}
-
 /* A prepared ray's search in a nonempty tree (*hit a miss on entry). */
 static inline __attribute__((always_inline)) bool trace_prepared(const isect_scene *s, const isect_wide_bvh *w,
-                                                                 const isect_ray_prep *r, const simd_ray *q,
-                                                                 isect_hit *hit)
+                                                                 isect_ray_prep *r, simd_ray *q, isect_hit *hit)
 {
     hit->t = r->ray.tmax; /* the prepared (finite) end of the segment */
-    if (__builtin_expect(q->check_overflow, 0) && leaf_test_may_overflow(r, w))
-        return isect__wide_kernel_scalar.intersect(s, w, r, hit);
     return q->fast ? intersect_impl(s, w, r, q, hit, true) : intersect_impl(s, w, r, q, hit, false);
 }
 
@@ -599,8 +616,7 @@ static bool simd_intersect_ray(const isect_scene *s, const isect_wide_bvh *w, co
 }
 
 static inline __attribute__((always_inline)) bool
-occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_prep *r, const simd_ray *q,
-              const bool fast)
+occluded_impl(const isect_scene *s, const isect_wide_bvh *w, isect_ray_prep *r, simd_ray *q, const bool fast)
 {
     const __m256 tmin = _mm256_set1_ps(r->ray.tmin), tmax = _mm256_set1_ps(r->ray.tmax);
     stack_entry stack[STACK_SIZE];
@@ -633,6 +649,10 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
             const uint32_t ntri = e.aux & 0xFF, ngen = (e.aux >> 8) & 0xFF;
+            if (__builtin_expect(q->offx < 0, 0)) {
+                if (simd_ray_leaf_setup(r, w, q))
+                    return isect__wide_kernel_scalar.occluded(s, w, r);
+            }
             if (leaf_triangles_occluded(bl, ntri, q, tmin, tmax))
                 return true;
             if (__builtin_expect(ngen != 0, 0) && leaf_generic_occluded(s, bl + ntri, ngen, r))
@@ -645,10 +665,8 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, const isect_ray_pre
 
 /* A prepared ray's any-hit search in a nonempty tree. */
 static inline __attribute__((always_inline)) bool occluded_prepared(const isect_scene *s, const isect_wide_bvh *w,
-                                                                    const isect_ray_prep *r, const simd_ray *q)
+                                                                    isect_ray_prep *r, simd_ray *q)
 {
-    if (__builtin_expect(q->check_overflow, 0) && leaf_test_may_overflow(r, w))
-        return isect__wide_kernel_scalar.occluded(s, w, r);
     return q->fast ? occluded_impl(s, w, r, q, true) : occluded_impl(s, w, r, q, false);
 }
 
