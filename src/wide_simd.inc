@@ -132,8 +132,9 @@ static inline __attribute__((always_inline)) void simd_ray_box_init(__m128 o, __
  * test's constants (simd_ray_box_init), each value loaded once and the
  * checks done on vectors; the same decisions and the same bits in *r.  The
  * rest of the prepared ray (the axes and shear) and the leaf test's
- * constants wait for the ray's first leaf (simd_ray_leaf_setup; q->offx is
- * -1 until then).  A ray's fixed cost was about 200 instructions of the
+ * constants are simd_ray_leaf_setup's: a closest-hit search makes them at
+ * the ray's first leaf (q->offx is -1 until then), an any-hit search at
+ * once.  A ray's fixed cost was about 200 instructions of the
  * ~750 a bunny primary ray took (callgrind), most rays there missing the
  * mesh.  False when the ray can never hit (then *r and *q are unusable),
  * exactly when isect__prepare_ray is false.
@@ -649,10 +650,6 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, isect_ray_prep *r, 
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
             const uint32_t ntri = e.aux & 0xFF, ngen = (e.aux >> 8) & 0xFF;
-            if (__builtin_expect(q->offx < 0, 0)) {
-                if (simd_ray_leaf_setup(r, w, q))
-                    return isect__wide_kernel_scalar.occluded(s, w, r);
-            }
             if (leaf_triangles_occluded(bl, ntri, q, tmin, tmax))
                 return true;
             if (__builtin_expect(ngen != 0, 0) && leaf_generic_occluded(s, bl + ntri, ngen, r))
@@ -667,6 +664,12 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, isect_ray_prep *r, 
 static inline __attribute__((always_inline)) bool occluded_prepared(const isect_scene *s, const isect_wide_bvh *w,
                                                                     isect_ray_prep *r, simd_ray *q)
 {
+    /* at once, not at the first leaf as for closest hits: an any-hit query
+     * mostly starts on a surface, in a leaf, and the check at every leaf
+     * cost more than it saved (callgrind, shadow sets: bunny 771 -> 759,
+     * dragon 841 -> 829, Sponza 992 -> 982 instructions a ray made at once) */
+    if (simd_ray_leaf_setup(r, w, q))
+        return isect__wide_kernel_scalar.occluded(s, w, r);
     return q->fast ? occluded_impl(s, w, r, q, true) : occluded_impl(s, w, r, q, false);
 }
 
