@@ -4,7 +4,13 @@
  *
  * The ray is made the +z axis by a permutation and a shear (isect_ray_prep);
  * the triangle's corners are transformed the same way and the three 2-D edge
- * functions U, V, W are evaluated at the origin.  Edges shared by two
+ * functions U, V, W are evaluated at the origin.  The corners are taken
+ * relative to the origin negated, origin - corner (the paper has corner -
+ * origin), and the depths scaled by -Sz: the edge functions, products of
+ * two such coordinates, and the depths are the paper's (up to the sign of
+ * a zero), and the SIMD kernels subtract each corner row from a register
+ * as a memory operand, one instruction instead of a load and a
+ * subtraction (wide_simd.inc).  Edges shared by two
  * triangles give exactly the same edge-function value (with opposite sign) in
  * both, so a ray through a shared edge or vertex can never slip between them.
  * When an edge function is exactly 0 it is recomputed in double (products of
@@ -66,11 +72,12 @@ static bool watertight_double(const isect_ray_prep *r, const float a[3], const f
     const int kx = r->kx, ky = r->ky, kz = r->kz;
     double A[3], B[3], C[3];
     for (int i = 0; i < 3; i++) {
-        A[i] = (double)a[i] - (double)o[i];
-        B[i] = (double)b[i] - (double)o[i];
-        C[i] = (double)c[i] - (double)o[i];
+        A[i] = (double)o[i] - (double)a[i];
+        B[i] = (double)o[i] - (double)b[i];
+        C[i] = (double)o[i] - (double)c[i];
     }
-    const double Sx = r->Sx, Sy = r->Sy, Sz = 1.0 / (double)r->ray.dir[kz];
+    /* the depth scale negated, as in the float test */
+    const double Sx = r->Sx, Sy = r->Sy, Sz = -1.0 / (double)r->ray.dir[kz];
     const double Ax = A[kx] - Sx * A[kz], Ay = A[ky] - Sy * A[kz];
     const double Bx = B[kx] - Sx * B[kz], By = B[ky] - Sy * B[kz];
     const double Cx = C[kx] - Sx * C[kz], Cy = C[ky] - Sy * C[kz];
@@ -96,10 +103,10 @@ bool isect__triangle_watertight(const isect_ray_prep *r, const float a[3], const
 {
     const float *o = r->ray.org;
     const int kx = r->kx, ky = r->ky, kz = r->kz;
-    /* corners relative to the ray origin */
-    const float A[3] = {a[0] - o[0], a[1] - o[1], a[2] - o[2]};
-    const float B[3] = {b[0] - o[0], b[1] - o[1], b[2] - o[2]};
-    const float C[3] = {c[0] - o[0], c[1] - o[1], c[2] - o[2]};
+    /* corners relative to the ray origin, negated (see the file comment) */
+    const float A[3] = {o[0] - a[0], o[1] - a[1], o[2] - a[2]};
+    const float B[3] = {o[0] - b[0], o[1] - b[1], o[2] - b[2]};
+    const float C[3] = {o[0] - c[0], o[1] - c[1], o[2] - c[2]};
     /* shear and scale into the ray's space */
     const float Ax = A[kx] - r->Sx * A[kz], Ay = A[ky] - r->Sy * A[kz];
     const float Bx = B[kx] - r->Sx * B[kz], By = B[ky] - r->Sy * B[kz];
@@ -121,7 +128,8 @@ bool isect__triangle_watertight(const isect_ray_prep *r, const float a[3], const
     const float det = U + V + W;
     if (det == 0.0f)
         return false; /* degenerate in the ray's view (zero area, edge-on) */
-    const float Az = r->Sz * A[kz], Bz = r->Sz * B[kz], Cz = r->Sz * C[kz];
+    const float neg_Sz = -r->Sz; /* the depths of the negated corners: Sz * (corner - origin) */
+    const float Az = neg_Sz * A[kz], Bz = neg_Sz * B[kz], Cz = neg_Sz * C[kz];
     const float T = U * Az + V * Bz + W * Cz;
     if (!isfinite(T) || !isfinite(det))
         return watertight_double(r, a, b, c, tmin, tmax, t_out, u_out, v_out);

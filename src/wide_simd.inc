@@ -27,7 +27,7 @@ typedef struct simd_ray {
     __m256 inv[3], oi_near[3], oi_far[3];
     bool fast;
     /* leaf test, in the ray's permuted axes */
-    __m256 okx, oky, okz, Sx, Sy, Sz;
+    __m256 okx, oky, okz, Sx, Sy, neg_Sz; /* -Sz: see isect__triangle_watertight */
     /* byte offsets of the kx, ky, kz coordinate rows within a block corner:
      * corner c's row is at c * 96 + off, so the nine loads of a block need
      * three registers, not nine (fewer spills in the traversal loop) */
@@ -234,7 +234,7 @@ static inline __attribute__((always_inline)) bool simd_ray_leaf_setup(isect_ray_
     q->okz = _mm256_set1_ps(org[kz]);
     q->Sx = _mm256_set1_ps(r->Sx);
     q->Sy = _mm256_set1_ps(r->Sy);
-    q->Sz = _mm256_set1_ps(r->Sz);
+    q->neg_Sz = _mm256_set1_ps(-r->Sz);
     /* the quick form of leaf_test_may_overflow's bound: lanes 0-2
      * |org| <= ISECT_LEAF_SAFE_ORIGIN, lane 3 |Sz| <= leaf_sz_limit (lane 3
      * of S is Sz too; false for a NaN) */
@@ -309,16 +309,19 @@ static inline __attribute__((always_inline)) unsigned tri_block_test(const isect
     _Static_assert(sizeof(bl->v[0][0]) == 32 && sizeof(bl->v[0]) == 96, "block corner layout");
     const char *base = (const char *)bl->v;
 #define CORNER_ROW(c, off) _mm256_load_ps((const float *)(base + (off) + 96 * (c)))
-    /* corners relative to the origin, in the ray's axes */
-    const __m256 Akx = _mm256_sub_ps(CORNER_ROW(0, q->offx), q->okx);
-    const __m256 Aky = _mm256_sub_ps(CORNER_ROW(0, q->offy), q->oky);
-    const __m256 Akz = _mm256_sub_ps(CORNER_ROW(0, q->offz), q->okz);
-    const __m256 Bkx = _mm256_sub_ps(CORNER_ROW(1, q->offx), q->okx);
-    const __m256 Bky = _mm256_sub_ps(CORNER_ROW(1, q->offy), q->oky);
-    const __m256 Bkz = _mm256_sub_ps(CORNER_ROW(1, q->offz), q->okz);
-    const __m256 Ckx = _mm256_sub_ps(CORNER_ROW(2, q->offx), q->okx);
-    const __m256 Cky = _mm256_sub_ps(CORNER_ROW(2, q->offy), q->oky);
-    const __m256 Ckz = _mm256_sub_ps(CORNER_ROW(2, q->offz), q->okz);
+    /* the corners relative to the origin, in the ray's axes, negated as in
+     * isect__triangle_watertight (origin - corner): each corner row is the
+     * subtraction's memory operand, where corner - origin took a load and
+     * a subtraction */
+    const __m256 Akx = _mm256_sub_ps(q->okx, CORNER_ROW(0, q->offx));
+    const __m256 Aky = _mm256_sub_ps(q->oky, CORNER_ROW(0, q->offy));
+    const __m256 Akz = _mm256_sub_ps(q->okz, CORNER_ROW(0, q->offz));
+    const __m256 Bkx = _mm256_sub_ps(q->okx, CORNER_ROW(1, q->offx));
+    const __m256 Bky = _mm256_sub_ps(q->oky, CORNER_ROW(1, q->offy));
+    const __m256 Bkz = _mm256_sub_ps(q->okz, CORNER_ROW(1, q->offz));
+    const __m256 Ckx = _mm256_sub_ps(q->okx, CORNER_ROW(2, q->offx));
+    const __m256 Cky = _mm256_sub_ps(q->oky, CORNER_ROW(2, q->offy));
+    const __m256 Ckz = _mm256_sub_ps(q->okz, CORNER_ROW(2, q->offz));
 #undef CORNER_ROW
     /* shear */
     const __m256 Ax = _mm256_sub_ps(Akx, _mm256_mul_ps(q->Sx, Akz));
@@ -380,9 +383,9 @@ static inline __attribute__((always_inline)) unsigned tri_block_test(const isect
     if (ok == 0)
         return 0;
     const __m256 det = _mm256_add_ps(_mm256_add_ps(U, V), W);
-    const __m256 Az = _mm256_mul_ps(q->Sz, Akz);
-    const __m256 Bz = _mm256_mul_ps(q->Sz, Bkz);
-    const __m256 Cz = _mm256_mul_ps(q->Sz, Ckz);
+    const __m256 Az = _mm256_mul_ps(q->neg_Sz, Akz);
+    const __m256 Bz = _mm256_mul_ps(q->neg_Sz, Bkz);
+    const __m256 Cz = _mm256_mul_ps(q->neg_Sz, Ckz);
     const __m256 T = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(U, Az), _mm256_mul_ps(V, Bz)), _mm256_mul_ps(W, Cz));
     const __m256 rcp = _mm256_div_ps(_mm256_set1_ps(1.0f), det);
     const __m256 t = _mm256_mul_ps(T, rcp);
