@@ -335,24 +335,31 @@ static inline __attribute__((always_inline)) unsigned tri_block_test(const isect
     __m256 V = _mm256_sub_ps(_mm256_mul_ps(Ax, Cy), _mm256_mul_ps(Ay, Cx));
     __m256 W = _mm256_sub_ps(_mm256_mul_ps(Bx, Ay), _mm256_mul_ps(By, Ax));
     const __m256 zero = _mm256_setzero_ps();
-    const unsigned zmask = (unsigned)_mm256_movemask_ps(_mm256_or_ps(
-        _mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_EQ_OQ), _mm256_cmp_ps(V, zero, _CMP_EQ_OQ)),
-        _mm256_cmp_ps(W, zero, _CMP_EQ_OQ)));
+    /* A lane with a zero edge function has U V W == 0, unless another of
+     * them is NaN (see below); so has a lane whose product underflows,
+     * which the exact test in the fallback sorts out.  One product and
+     * compare instead of the three compares (whose results gcc spilled). */
     unsigned ok;
-    if (__builtin_expect(zmask == 0, 1)) {
+    if (__builtin_expect(_mm256_movemask_ps(_mm256_cmp_ps(_mm256_mul_ps(_mm256_mul_ps(U, V), W), zero, _CMP_EQ_OQ)) == 0,
+                         1)) {
         /*
-         * No edge function is zero.  The scalar test's "the signs agree
-         * and det != 0" is then "the three sign bits are equal" (det, a
-         * sum of nonzero terms of one sign, cannot be zero): the lanes
-         * whose (U ^ V) | (U ^ W) has its sign bit clear.  A NaN lane (an
-         * empty lane's NaN corners, or an overflow) is taken out here as
-         * well; the scalar test lets it through to the t test, which
-         * rejects it, so the hits are the same, and a block whose only
-         * passing lanes are empty ones is left before the division.
+         * No edge function is zero, but in lanes where another is NaN.
+         * The scalar test's "the signs agree and det != 0" is then "the
+         * three sign bits are equal" (det, a sum of nonzero terms of one
+         * sign, cannot be zero): the lanes whose (U ^ V) | (U ^ W) has its
+         * sign bit clear.  A NaN lane (an empty lane's NaN corners, or an
+         * overflow) is taken out here when U is NaN, and otherwise by the t
+         * test (det, T and t NaN); the scalar test lets it through to the t
+         * test, which rejects it, so the hits are the same, and a block
+         * whose only passing lanes are empty ones is left before the
+         * division.
          */
         const __m256 differ = _mm256_or_ps(_mm256_xor_ps(U, V), _mm256_xor_ps(U, W));
         ok = ~(unsigned)_mm256_movemask_ps(differ) & (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(U, U, _CMP_ORD_Q));
     } else {
+        const unsigned zmask = (unsigned)_mm256_movemask_ps(_mm256_or_ps(
+            _mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_EQ_OQ), _mm256_cmp_ps(V, zero, _CMP_EQ_OQ)),
+            _mm256_cmp_ps(W, zero, _CMP_EQ_OQ)));
         /* the paper's double-precision fallback, lane by lane */
         float ax[8], ay[8], bx[8], by[8], cx[8], cy[8], uu[8], vv[8], ww[8];
         _mm256_storeu_ps(ax, Ax), _mm256_storeu_ps(ay, Ay), _mm256_storeu_ps(bx, Bx);
