@@ -21,7 +21,7 @@ typedef struct simd_ray {
     __m256d inv_d[3];  /* and 1/dir in double (finite for a denormal dir) */
     /* byte offsets in a node of the near plane arrays of x, y, z, then of
      * the far ones (long: the addressing needs no widening) */
-    const long *plane_off; /* a row of plane_offsets */
+    long plane_off[6]; /* a copy of a row of plane_offsets (see simd_ray_box_init) */
     /* the fast box test (see node_test_fast): near t = b * inv - oi_near,
      * far t = b * inv - oi_far */
     __m256 inv[3], oi_near[3], oi_far[3];
@@ -108,7 +108,7 @@ static inline __attribute__((always_inline)) void simd_ray_box_init(__m128 o, __
      * direction is negative; a table by the three sign bits, not a choice
      * (gcc made a branch of the choice for x, mispredicted on incoherent
      * rays) nor the arithmetic (about 25 instructions a ray) */
-    q->plane_off = plane_offsets[neg & 7];
+    memcpy(q->plane_off, plane_offsets[neg & 7], sizeof q->plane_off);
     for (int a = 0; a < 3; a++) {
         q->org[a] = lane(c[0], a);
         q->inv[a] = lane(c[1], a);
