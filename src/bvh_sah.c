@@ -35,7 +35,7 @@
  * bin no spatial split at all, and Crytek Sponza, whose floors and walls
  * cross every object split, gets them in its top five levels (1.8% more
  * references).  A round's spatial splits are made after its object splits,
- * in place, growing the reference array (which the scene allocated with
+ * in place (bvh_spatial_apply.c), growing the reference array (which the scene allocated with
  * room for the budget); each subtree's share of the budget is fixed when
  * it is made, so the tree is the same for any thread count.
  *
@@ -46,7 +46,7 @@
  *
  * Quality: DEFAULT bins with 32 bins per axis, HIGH with 128.
  */
-#include "bvh_spatial.h"
+#include "bvh_sah.h"
 
 #include <stdatomic.h>
 #include <stdlib.h>
@@ -93,12 +93,6 @@ typedef struct binset {
     v4 lo[3][MAX_BINS], hi[3][MAX_BINS];
     uint32_t n[3][MAX_BINS][4];
 } binset;
-
-typedef struct bin_setup {
-    unsigned nb;
-    float lo[3], scale[3];
-    bool active[3];
-} bin_setup;
 
 static void bins_clear(binset *b, unsigned nb)
 {
@@ -252,46 +246,6 @@ static void par_bin_range(void *ctx, size_t b, size_t e)
 
 /* ------------------------------------------------------------ context */
 
-typedef struct split {
-    bool leaf;
-    /* a spatial split, made after the round (mid and the boxes unset until
-     * then), with the object split to fall back on */
-    bool spatial;
-    /* a spatial split was evaluated and gained less than SPATIAL_POOR_GAIN */
-    bool spatial_poor;
-    size_t mid;
-    bbox lb, lc, rb, rc;
-    isect_spatial_setup ss;
-    isect_spatial_split ssp;
-    bin_setup obs;
-    int oaxis;
-    unsigned oplane;
-    /* apply_spatial's bookkeeping: the crossing range's end, the node's
-     * slots in the work array, and its pieces waiting there */
-    size_t cross_end, work, extra, tail;
-    /* and the boxes of its references below the plane and above it */
-    fold below, above;
-} split;
-
-/* A node of the top rounds, or a subtree task. */
-typedef struct job {
-    uint32_t slot; /* its node's slot in the top nodes */
-    size_t begin, end;
-    bbox nb, cb;
-    unsigned level;
-    size_t max_refs;    /* top rounds: the references its subtree may hold (spatial splits) */
-    bool no_spatial;    /* top rounds: an ancestor's spatial split gained too little */
-    split sp;           /* top rounds: the split */
-    isect_bvh_node root; /* task: the subtree root */
-    /* task: where its next child pairs go: out[0 .. cap) are the slots of
-     * global index base .., used of them taken; on the build threads a
-     * chunk of the node pool (see node_pool), else a contiguous range */
-    isect_bvh_node *out;
-    size_t base, used, cap;
-    size_t chunk;       /* task on the pool: its current chunk */
-    bool overflow;      /* task: more nodes than reserved (cannot happen) */
-} job;
-
 /*
  * The subtree tasks' child pairs when they run on several threads.  Each
  * task used to reserve room for its worst case (2 m - 2 slots for m
@@ -315,35 +269,6 @@ typedef struct node_pool {
     atomic_size_t next; /* chunks taken */
     size_t *fill;       /* per chunk: slots used (NODE_CHUNK but for a task's last one) */
 } node_pool;
-
-typedef struct job_list {
-    job *v;
-    size_t n, cap;
-} job_list;
-
-typedef struct build_ctx {
-    const isect_allocator *alloc;
-    isect_prim_ref *refs;
-    unsigned bins;
-    /* a node of n references gets at most max(4, n / refs_per_bin) bins:
-     * 4 for DEFAULT, 1 for HIGH (see do_split) */
-    unsigned refs_per_bin;
-    unsigned max_leaf;
-    /* DEFAULT, built only to be collapsed into the wide tree: a node of
-     * at most max_leaf references is a leaf, no split evaluated (see
-     * build_rec) */
-    bool leaf_at_max;
-    unsigned threads;
-    size_t task_max; /* subtrees of at most this many prims become tasks */
-    binset *par_bins; /* PAR_BIN_CHUNKS binsets, or NULL */
-    /* spatial splits in the top rounds: in nodes of at least spatial_min
-     * references (0: none) */
-    const isect_scene *s;
-    size_t spatial_min;
-    bool all_triangles;
-    isect_spatial_bins *par_sbins; /* PAR_BIN_CHUNKS, or NULL */
-    node_pool *pool; /* the tasks' node chunks on several threads, or NULL */
-} build_ctx;
 
 /* Slot i (a child pair's, on the pool) after the compaction: its chunk's
  * shift is the room left unused in the chunks before it. */
@@ -812,6 +737,17 @@ static size_t partition(isect_prim_ref *refs, size_t begin, size_t end, const bi
     if (clamp)
         return partition_impl(refs, begin, end, bs, a, plane, sp, true);
     return partition_impl(refs, begin, end, bs, a, plane, sp, false);
+}
+
+size_t isect__sah_partition(isect_prim_ref *refs, size_t begin, size_t end, const bin_setup *bs, int a,
+                            unsigned plane, split *sp, bool clamp)
+{
+    return partition(refs, begin, end, bs, a, plane, sp, clamp);
+}
+
+void isect__sah_median_split(const build_ctx *ctx, size_t begin, size_t end, const bbox *cb, split *sp)
+{
+    median_split(ctx, begin, end, cb, sp);
 }
 
 typedef struct par_sbin_job {
@@ -1381,402 +1317,6 @@ size_t isect__bvh_sah_subtree(isect_prim_ref *refs, size_t n, const bbox *nb, co
     return used;
 }
 
-/* ------------------------------------------------- spatial splits made */
-
-/* the old end of a spatially split node and the growth of the array up to
- * and including it (array order) */
-typedef struct grown {
-    size_t end, growth;
-} grown;
-
-/* where position q (not inside a split node) moves: by the growth of the
- * split nodes that end at or before it */
-static size_t moved(const grown *g, size_t m, size_t q)
-{
-    size_t lo = 0, hi = m; /* the first node ending after q */
-    while (lo < hi) {
-        const size_t mid = lo + (hi - lo) / 2;
-        if (g[mid].end <= q)
-            lo = mid + 1;
-        else
-            hi = mid;
-    }
-    return lo ? q + g[lo - 1].growth : q;
-}
-
-typedef struct spatial_mem {
-    isect_prim_ref *work; /* the round's crossing references and their pieces */
-    size_t work_cap;
-    size_t refs_cap; /* of ctx->refs */
-    size_t max_refs; /* the budget: never more references than this */
-    grown *g;
-    size_t g_cap;
-    /* the reorder's blocks, nodes and merge items (reorder_pass), and its
-     * block and merge item sizes (REORDER_BLOCK, MERGE_CHUNK) */
-    size_t block, merge;
-    struct reorder_block *blocks;
-    size_t blocks_cap;
-    struct reorder_node *nodes;
-    size_t nodes_cap;
-    struct merge_item *items;
-    size_t items_cap;
-} spatial_mem;
-
-/*
- * The reorder of the round's spatially split nodes (isect__spatial_split_block
- * in bvh_spatial.h), on the threads even for one node: each of its two
- * passes partitions the nodes in blocks of REORDER_BLOCK references, each
- * block on its own, and then merges each node's blocks, the i-th reference
- * of the first side found after the node's boundary exchanged with the
- * i-th of the second side before it.  The order the passes leave depends
- * on REORDER_BLOCK, never on the thread count.  The blocks fold the
- * references that will not move again (pass one: those above the plane,
- * pass two: those below it) while they are in the cache, for the
- * children's boxes.  ISECT_REORDER_BLOCK and ISECT_MERGE_CHUNK in the
- * environment (decimal counts) replace the two sizes, for tests that take
- * every path on small scenes.
- */
-#define REORDER_BLOCK ((size_t)4096)
-/* the exchanges a merge item makes at most; with fewer in all, one thread */
-#define MERGE_CHUNK ((size_t)16384)
-
-typedef struct reorder_block {
-    job *node;
-    size_t begin, n; /* its references, ctx->refs[begin, begin + n) */
-    size_t first;    /* after its pass: its references taken first */
-    fold f;          /* the boxes of those the pass folds */
-} reorder_block;
-
-typedef struct reorder_node {
-    job *j;
-    size_t kb, ke;        /* its blocks */
-    size_t first, swaps;  /* the pass's first side, and the exchanges the merge makes */
-} reorder_node;
-
-typedef struct merge_item {
-    const reorder_node *node;
-    size_t i0, i1; /* the exchanges it makes */
-} merge_item;
-
-typedef struct reorder_job {
-    const build_ctx *ctx;
-    bool enters; /* the first pass */
-    reorder_block *blocks;
-    const merge_item *items;
-} reorder_job;
-
-static void reorder_blocks_range(void *p, size_t begin, size_t end)
-{
-    const reorder_job *rj = p;
-    for (size_t i = begin; i < end; i++) {
-        reorder_block *b = &rj->blocks[i];
-        const split *sp = &b->node->sp;
-        isect_prim_ref *refs = rj->ctx->refs + b->begin;
-        b->first = isect__spatial_split_block(&sp->ss, &sp->ssp, rj->enters, refs, b->n);
-        fold_init(&b->f);
-        if (rj->enters)
-            fold_refs(&b->f, refs + b->first, b->n - b->first);
-        else
-            fold_refs(&b->f, refs, b->first);
-    }
-}
-
-/* Block b's references on the wrong side of its node's boundary m (all
- * relative to the node's start): [*s0, *s1) of the second side, before m,
- * and [*f0, *f1) of the first side, at or after it. */
-static inline void out_of_place(const reorder_block *b, size_t base, size_t m, size_t *s0, size_t *s1, size_t *f0,
-                                size_t *f1)
-{
-    const size_t start = b->begin - base, cut = start + b->first, end = start + b->n;
-    *s0 = cut;
-    *s1 = cut < m ? (end < m ? end : m) : cut;
-    *f0 = start > m ? start : m;
-    *f1 = cut > *f0 ? cut : *f0;
-}
-
-/* a position in one side's out-of-place runs: in block k, at..end */
-typedef struct run_cursor {
-    size_t k, at, end;
-} run_cursor;
-
-/* the cursor on the i-th out-of-place reference of the second side
- * (second) or of the first, from block k on */
-static void run_seek(const reorder_job *rj, const reorder_node *nd, bool second, size_t k, size_t i, run_cursor *c)
-{
-    const size_t base = nd->j->begin;
-    for (; k < nd->ke; k++) {
-        size_t s0, s1, f0, f1;
-        out_of_place(&rj->blocks[k], base, nd->first, &s0, &s1, &f0, &f1);
-        const size_t a = second ? s0 : f0, e = second ? s1 : f1;
-        if (i < e - a) {
-            c->k = k;
-            c->at = base + a + i;
-            c->end = base + e;
-            return;
-        }
-        i -= e - a;
-    }
-    c->k = nd->ke; /* (not reached: i is below the node's exchanges) */
-    c->at = c->end = 0;
-}
-
-static void merge_range(void *p, size_t begin, size_t end)
-{
-    const reorder_job *rj = p;
-    isect_prim_ref *refs = rj->ctx->refs;
-    for (size_t it = begin; it < end; it++) {
-        const merge_item *mi = &rj->items[it];
-        run_cursor s, f;
-        run_seek(rj, mi->node, true, mi->node->kb, mi->i0, &s);
-        run_seek(rj, mi->node, false, mi->node->kb, mi->i0, &f);
-        for (size_t i = mi->i0; i < mi->i1; i++) {
-            swap_refs(&refs[s.at], &refs[f.at]);
-            if (++s.at == s.end && i + 1 < mi->i1)
-                run_seek(rj, mi->node, true, s.k + 1, 0, &s);
-            if (++f.at == f.end && i + 1 < mi->i1)
-                run_seek(rj, mi->node, false, f.k + 1, 0, &f);
-        }
-    }
-}
-
-/* make *a (*cap elements of size; its contents are not kept) hold at least
- * n; false when out of memory (then *a is NULL and *cap 0) */
-static bool reserve(const isect_allocator *alloc, void **a, size_t *cap, size_t n, size_t size)
-{
-    if (n <= *cap)
-        return true;
-    isect__free(alloc, *a);
-    *a = isect__alloc_array(alloc, n, size);
-    *cap = *a ? n : 0;
-    return *a != NULL;
-}
-
-/* One pass of the reorder of the round's spatial nodes v[0, m): the first
- * (enters) over each node's references, sp.cross_end becoming the count of
- * those entering below the plane and sp.above their boxes; the second
- * over those, sp.mid becoming the count of those also leaving below it
- * and sp.below their boxes. */
-static bool reorder_pass(const build_ctx *ctx, job *v, size_t m, bool enters, spatial_mem *mem)
-{
-    const isect_allocator *alloc = ctx->alloc;
-    size_t nn = 0, nb = 0;
-    for (size_t i = 0; i < m; i++)
-        if (v[i].sp.spatial) {
-            const size_t len = enters ? v[i].end - v[i].begin : v[i].sp.cross_end;
-            nn++;
-            nb += (len + mem->block - 1) / mem->block;
-        }
-    if (!reserve(alloc, (void **)&mem->nodes, &mem->nodes_cap, nn, sizeof *mem->nodes) ||
-        !reserve(alloc, (void **)&mem->blocks, &mem->blocks_cap, nb ? nb : 1, sizeof *mem->blocks))
-        return false;
-    nn = nb = 0;
-    for (size_t i = 0; i < m; i++) {
-        job *j = &v[i];
-        if (!j->sp.spatial)
-            continue;
-        const size_t len = enters ? j->end - j->begin : j->sp.cross_end;
-        reorder_node *nd = &mem->nodes[nn++];
-        nd->j = j;
-        nd->kb = nb;
-        for (size_t at = 0; at < len; at += mem->block) {
-            reorder_block *b = &mem->blocks[nb++];
-            b->node = j;
-            b->begin = j->begin + at;
-            b->n = len - at < mem->block ? len - at : mem->block;
-        }
-        nd->ke = nb;
-    }
-    reorder_job rj = {ctx, enters, mem->blocks, NULL};
-    isect__parallel_for(nb, 1, ctx->threads, reorder_blocks_range, &rj);
-    /* each node's side, boxes and exchanges */
-    size_t swaps = 0, items = 0;
-    for (size_t q = 0; q < nn; q++) {
-        reorder_node *nd = &mem->nodes[q];
-        fold f;
-        fold_init(&f);
-        nd->first = 0;
-        for (size_t k = nd->kb; k < nd->ke; k++) {
-            nd->first += mem->blocks[k].first;
-            fold_merge(&f, &mem->blocks[k].f);
-        }
-        nd->swaps = 0;
-        for (size_t k = nd->kb; k < nd->ke; k++) {
-            size_t s0, s1, f0, f1;
-            out_of_place(&mem->blocks[k], nd->j->begin, nd->first, &s0, &s1, &f0, &f1);
-            nd->swaps += s1 - s0;
-        }
-        swaps += nd->swaps;
-        items += (nd->swaps + mem->merge - 1) / mem->merge;
-        if (enters) {
-            nd->j->sp.cross_end = nd->first;
-            nd->j->sp.above = f;
-        } else {
-            nd->j->sp.mid = nd->first;
-            nd->j->sp.below = f;
-        }
-    }
-    if (!items)
-        return true;
-    if (!reserve(alloc, (void **)&mem->items, &mem->items_cap, items, sizeof *mem->items))
-        return false;
-    items = 0;
-    for (size_t q = 0; q < nn; q++)
-        for (size_t i0 = 0; i0 < mem->nodes[q].swaps; i0 += mem->merge) {
-            const size_t left = mem->nodes[q].swaps - i0;
-            mem->items[items++] = (merge_item){&mem->nodes[q], i0, i0 + (left < mem->merge ? left : mem->merge)};
-        }
-    rj.items = mem->items;
-    isect__parallel_for(items, 1, swaps < mem->merge ? 1 : ctx->threads, merge_range, &rj);
-    return true;
-}
-
-typedef struct apply_job {
-    const build_ctx *ctx;
-    job *v;
-    isect_prim_ref *work;
-} apply_job;
-
-/* a node's cut: sp.mid becomes its left count, sp.extra and sp.tail its
- * pieces waiting in the work array; or, with a side empty, its object
- * split (no longer spatial) */
-static void cut_range(void *p, size_t begin, size_t end)
-{
-    const apply_job *aj = p;
-    const build_ctx *ctx = aj->ctx;
-    for (size_t i = begin; i < end; i++) {
-        job *j = &aj->v[i];
-        split *sp = &j->sp;
-        if (!sp->spatial)
-            continue;
-        size_t nl, extra;
-        const isect_prim_ref *tail;
-        isect_prim_ref *refs = ctx->refs + j->begin;
-        const size_t n = j->end - j->begin, mb = sp->mid, me = sp->cross_end;
-        if (isect__spatial_cut(&sp->ss, &sp->ssp, refs, n, mb, me, aj->work + sp->work, &nl, &extra, &tail)) {
-            sp->mid = nl;
-            sp->extra = extra;
-            sp->tail = (size_t)(tail - aj->work);
-            /* the children's boxes: the left the references below the
-             * plane and the left pieces, refs[mb, nl); the right the first
-             * right pieces, refs[nl, me), those above the plane and the
-             * pieces waiting at tail */
-            fold f = sp->below;
-            fold_refs(&f, refs + mb, nl - mb);
-            fold_out(&f, &sp->lb, &sp->lc);
-            f = sp->above;
-            fold_refs(&f, refs + nl, me - nl);
-            fold_refs(&f, tail, extra);
-            fold_out(&f, &sp->rb, &sp->rc);
-        } else {
-            sp->spatial = false;
-            sp->mid = partition(ctx->refs, j->begin, j->end, &sp->obs, sp->oaxis, sp->oplane, sp, false);
-            if (sp->mid == j->begin || sp->mid == j->end)
-                median_split(ctx, j->begin, j->end, &j->cb, sp);
-        }
-    }
-}
-
-/* Make the spatial splits the round v[0, m) chose, in place (in array
- * order: the round's nodes are, and so are the tasks and leaves around
- * them).  Each node is reordered and its crossing references cut
- * (bvh_spatial.h); the pieces that do not fit in the node's range wait in
- * mem->work while the reference array is opened up from the back, so that
- * each reference after the first split node moves once, and every
- * position after a split node (tasks, leaves, the round's other nodes)
- * shifts by the growth before it.  A spatial split with an empty side
- * becomes its object split.  *used: the references in the array. */
-static bool apply_spatial(build_ctx *ctx, job *v, size_t m, job_list *tasks, isect_bvh_node *top,
-                          size_t top_used, size_t *used, spatial_mem *mem)
-{
-    const isect_allocator *alloc = ctx->alloc;
-    size_t count = 0;
-    for (size_t i = 0; i < m; i++)
-        count += v[i].sp.spatial;
-    if (!count)
-        return true;
-    if (!reserve(alloc, (void **)&mem->g, &mem->g_cap, count, sizeof *mem->g))
-        return false;
-    /* reorder each node (sp.mid and sp.cross_end: its crossing range,
-     * relative to begin), on the threads */
-    if (!reorder_pass(ctx, v, m, true, mem) || !reorder_pass(ctx, v, m, false, mem))
-        return false;
-    apply_job aj = {ctx, v, NULL};
-    /* each node's crossing references get 3 work slots each */
-    size_t need = 0;
-    for (size_t i = 0; i < m; i++)
-        if (v[i].sp.spatial) {
-            v[i].sp.work = need;
-            need += 3 * (v[i].sp.cross_end - v[i].sp.mid);
-        }
-    if (!reserve(alloc, (void **)&mem->work, &mem->work_cap, need ? need : 1, sizeof *mem->work))
-        return false;
-    /* cut the crossing references, on the threads (each node in its own
-     * work slots) */
-    aj.work = mem->work;
-    isect__parallel_for(m, 1, ctx->threads, cut_range, &aj);
-    size_t growth = 0, k = 0;
-    for (size_t i = 0; i < m; i++) {
-        const job *j = &v[i];
-        if (!j->sp.spatial)
-            continue;
-        growth += j->sp.extra;
-        mem->g[k].end = j->end;
-        mem->g[k++].growth = growth;
-    }
-    count = k;
-    if (*used + growth > mem->refs_cap) {
-        /* (the scene allocates room for the budget: not reached from a
-         * commit) every subtree stays within its cap, so max_refs do */
-        isect_prim_ref *r = isect__alloc_array(alloc, mem->max_refs, sizeof *r);
-        if (!r)
-            return false;
-        memcpy(r, ctx->refs, *used * sizeof *r);
-        isect__free(alloc, ctx->refs);
-        ctx->refs = r;
-        mem->refs_cap = mem->max_refs;
-    }
-    /* open the array up from the back */
-    size_t seg_end = *used;
-    k = count;
-    for (size_t i = m; i-- > 0;) {
-        job *j = &v[i];
-        if (!j->sp.spatial)
-            continue;
-        k--;
-        const size_t g_after = mem->g[k].growth, g_before = k ? mem->g[k - 1].growth : 0;
-        const size_t n = j->end - j->begin, begin = j->begin + g_before;
-        memmove(ctx->refs + j->end + g_after, ctx->refs + j->end, (seg_end - j->end) * sizeof *ctx->refs);
-        if (g_before)
-            memmove(ctx->refs + begin, ctx->refs + j->begin, n * sizeof *ctx->refs);
-        memcpy(ctx->refs + begin + n, mem->work + j->sp.tail, j->sp.extra * sizeof *ctx->refs);
-        seg_end = j->begin;
-        j->begin = begin;
-        j->end = begin + n + j->sp.extra;
-        j->sp.mid = begin + j->sp.mid; /* (the children's boxes are cut_range's) */
-    }
-    *used += growth;
-    /* everything else after a split node moves with it */
-    for (size_t i = 0; i < m; i++) {
-        job *j = &v[i];
-        if (j->sp.spatial)
-            continue;
-        const size_t d = moved(mem->g, count, j->begin) - j->begin;
-        j->begin += d;
-        j->end += d;
-        j->sp.mid += d;
-    }
-    for (size_t i = 0; i < tasks->n; i++) {
-        job *t = &tasks->v[i];
-        const size_t d = moved(mem->g, count, t->begin) - t->begin;
-        t->begin += d;
-        t->end += d;
-    }
-    for (size_t i = 0; i < top_used; i++)
-        if (top[i].count)
-            top[i].index = (uint32_t)moved(mem->g, count, top[i].index);
-    return true;
-}
-
 /* ------------------------------------------------------------ root box */
 
 typedef struct root_bounds_job {
@@ -1862,13 +1402,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     ctx.s = s;
     ctx.spatial_min = spatial_min_of(s, count, max_refs, &ctx.all_triangles);
     spatial_mem smem;
-    memset(&smem, 0, sizeof smem);
-    smem.refs_cap = refs_cap;
-    smem.max_refs = max_refs;
-    if (!isect__env_size("ISECT_REORDER_BLOCK", &smem.block) || !smem.block)
-        smem.block = REORDER_BLOCK;
-    if (!isect__env_size("ISECT_MERGE_CHUNK", &smem.merge) || !smem.merge)
-        smem.merge = MERGE_CHUNK;
+    isect__spatial_mem_init(&smem, refs_cap, max_refs);
     size_t used = count; /* references in ctx.refs (spatial splits add some) */
 
     job_list frontier = {0}, next = {0}, tasks = {0};
@@ -1930,7 +1464,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
             isect__parallel_for(big, 1, ctx.threads, round_range, &lj);
         }
         if (ctx.spatial_min)
-            ok = apply_spatial(&ctx, frontier.v, big, &tasks, top, top_used, &used, &smem);
+            ok = isect__apply_spatial(&ctx, frontier.v, big, &tasks, top, top_used, &used, &smem);
         next.n = 0;
         for (size_t i = 0; ok && i < big; i++) {
             const job *j = &frontier.v[i];
@@ -1980,11 +1514,7 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
     isect__free(alloc, bins);
     isect__free(alloc, ctx.par_bins);
     isect__free(alloc, ctx.par_sbins);
-    isect__free(alloc, smem.work);
-    isect__free(alloc, smem.g);
-    isect__free(alloc, smem.blocks);
-    isect__free(alloc, smem.nodes);
-    isect__free(alloc, smem.items);
+    isect__spatial_mem_free(alloc, &smem);
     isect__free(alloc, frontier.v);
     isect__free(alloc, next.v);
 

@@ -1,6 +1,7 @@
 /*
  * bvh_spatial.h — spatial splits for the top of the binned builder
- * (internal to bvh_sah.c; the code is in bvh_spatial.c).
+ * (internal to bvh_sah.c and bvh_spatial_apply.c, which makes a round's
+ * splits; the code is in bvh_spatial.c).
  *
  * A node's box is cut into ISECT_SPATIAL_BINS slabs along each axis that is
  * not thin; each triangle reference enters the slab of its box's low end and
