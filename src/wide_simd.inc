@@ -562,14 +562,13 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, isect_ray_prep *r,
     const __m256 tmin = _mm256_set1_ps(r->ray.tmin);
     stack_entry stack[STACK_SIZE];
     int sp = 0;
-    stack[sp++] = (stack_entry){w->root, w->root_aux, -INFINITY};
     /* the cull limit of best->t, kept up to date by the leaf test */
     float limit = isect__cull_limit(best->t);
     __m256 tmax = _mm256_set1_ps(limit);
-    while (sp > 0) {
-        stack_entry e = stack[--sp];
-        if (e.tnear > limit)
-            continue;
+    /* the root first, not through the stack (its store and reload were on
+     * the path to the first node's load) */
+    stack_entry e = {w->root, w->root_aux, -INFINITY};
+    for (;;) {
         /* descend through inner nodes, nearest child first */
         while (!(e.ref & ISECT_CHILD_LEAF)) {
             const isect_node8 *n = &w->nodes[e.ref];
@@ -601,8 +600,15 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, isect_ray_prep *r,
             limit = isect__cull_limit(best->t);
             tmax = _mm256_set1_ps(limit);
         }
-    next:;
+    next:
+        /* the next entry not entered beyond the limit */
+        do {
+            if (sp == 0)
+                goto done;
+            e = stack[--sp];
+        } while (e.tnear > limit);
     }
+done:
     if (!src.block)
         return false;
     simd_complete(src.block, src.lane, &r->ray, best);
