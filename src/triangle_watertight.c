@@ -15,7 +15,8 @@
  * both, so a ray through a shared edge or vertex can never slip between them.
  * When an edge function is exactly 0 it is recomputed in double (products of
  * floats are exact there), as the paper prescribes.  When a float step
- * overflows (an edge function, det or T infinite or NaN: coordinates
+ * underflows (T or det below FLT_MIN) or overflows (an edge function, det
+ * or T infinite or NaN: coordinates
  * relative to the origin beyond about 1e12, since T is cubic in them, or a
  * direction so short that 1/d[kz] is huge), the whole test is redone in
  * double (watertight_double); in float the ray missed such triangles.
@@ -131,7 +132,14 @@ bool isect__triangle_watertight(const isect_ray_prep *r, const float a[3], const
     const float neg_Sz = -r->Sz; /* the depths of the negated corners: Sz * (corner - origin) */
     const float Az = neg_Sz * A[kz], Bz = neg_Sz * B[kz], Cz = neg_Sz * C[kz];
     const float T = U * Az + V * Bz + W * Cz;
-    if (!isfinite(T) || !isfinite(det))
+    /* and when T or det is below the normal floats: T = U Az + V Bz + W Cz
+     * underflows with a tiny shear Sz (a direction of 1e35) or a ray
+     * through a vertex (fuzz_rays: T = -1.4e-48 became 0, a hit at t = 0
+     * where the true t was 2.5e-35, so the scan kept that triangle over a
+     * sphere at 5.6e-37 that the BVH found first), and 1 / det overflows
+     * for a subnormal det (the comparisons are ordered: NaN goes on, as
+     * before, to fail the t test) */
+    if (!isfinite(T) || !isfinite(det) || fabsf(T) < FLT_MIN || fabsf(det) < FLT_MIN)
         return watertight_double(r, a, b, c, tmin, tmax, t_out, u_out, v_out);
     const float rcp = 1.0f / det;
     const float t = T * rcp;

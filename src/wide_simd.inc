@@ -303,7 +303,8 @@ static inline unsigned node_test_fast(const isect_node8 *n, const simd_ray *q, _
 
 /* The eight lanes of a triangle block: returns the mask of lanes hit with t
  * in [tmin, tmax] and their t, u, v. */
-static inline __attribute__((always_inline)) unsigned tri_block_test(const isect_block8 *bl, const simd_ray *q, __m256 tmin,
+static inline __attribute__((always_inline)) unsigned tri_block_test(const isect_block8 *bl, const simd_ray *q,
+                                                                      const isect_ray_prep *r, __m256 tmin,
                                       __m256 tmax, __m256 *t_out, __m256 *u_out, __m256 *v_out)
 {
     _Static_assert(sizeof(bl->v[0][0]) == 32 && sizeof(bl->v[0]) == 96, "block corner layout");
@@ -396,8 +397,36 @@ static inline __attribute__((always_inline)) unsigned tri_block_test(const isect
     const __m256 T = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(U, Az), _mm256_mul_ps(V, Bz)), _mm256_mul_ps(W, Cz));
     const __m256 rcp = _mm256_div_ps(_mm256_set1_ps(1.0f), det);
     const __m256 t = _mm256_mul_ps(T, rcp);
-    const unsigned mask =
+    unsigned mask =
         ok & (unsigned)_mm256_movemask_ps(_mm256_and_ps(_mm256_cmp_ps(t, tmin, _CMP_GE_OQ), _mm256_cmp_ps(t, tmax, _CMP_LE_OQ)));
+    /* lanes whose T or det is below the normal floats: the scalar test
+     * redoes them in double (isect__triangle_watertight), so they take it */
+    const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff)), fmin = _mm256_set1_ps(FLT_MIN);
+    /* (minps returns its second operand, |det|, when |T| is NaN, so such
+     * a lane with a tiny det is taken too: the scalar test's answer is the
+     * right one for any lane) */
+    const unsigned tiny = ok & (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(
+                                   _mm256_min_ps(_mm256_and_ps(T, abs_mask), _mm256_and_ps(det, abs_mask)), fmin, _CMP_LT_OQ));
+    if (__builtin_expect(tiny != 0, 0)) {
+        float ts[8], us[8], vs[8];
+        _mm256_storeu_ps(ts, t);
+        _mm256_storeu_ps(us, _mm256_mul_ps(V, rcp));
+        _mm256_storeu_ps(vs, _mm256_mul_ps(W, rcp));
+        const float lo = _mm256_cvtss_f32(tmin), hi = _mm256_cvtss_f32(tmax);
+        for (unsigned m = tiny; m; m &= m - 1) {
+            const int l = __builtin_ctz(m);
+            float a[3], b[3], c[3];
+            isect__block_corners(bl, l, a, b, c);
+            if (isect__triangle_watertight(r, a, b, c, lo, hi, &ts[l], &us[l], &vs[l]))
+                mask |= 1u << l;
+            else
+                mask &= ~(1u << l);
+        }
+        *t_out = _mm256_loadu_ps(ts);
+        *u_out = _mm256_loadu_ps(us);
+        *v_out = _mm256_loadu_ps(vs);
+        return mask;
+    }
     if (mask) {
         *t_out = t;
         *u_out = _mm256_mul_ps(V, rcp);
@@ -441,12 +470,12 @@ static __attribute__((noinline)) bool leaf_generic_occluded(const isect_scene *s
 /* The triangle blocks of a leaf, merged into *best (inlined into the
  * traversal loop). */
 static inline __attribute__((always_inline)) void
-leaf_triangles_intersect(const isect_block8 *bl, uint32_t ntri, const simd_ray *q, __m256 tmin,
+leaf_triangles_intersect(const isect_block8 *bl, uint32_t ntri, const simd_ray *q, const isect_ray_prep *r, __m256 tmin,
                          isect_hit *best, best_source *src)
 {
     for (uint32_t k = 0; k < ntri; k++, bl++) {
         __m256 t, u, v;
-        unsigned mask = tri_block_test(bl, q, tmin, _mm256_set1_ps(best->t), &t, &u, &v);
+        unsigned mask = tri_block_test(bl, q, r, tmin, _mm256_set1_ps(best->t), &t, &u, &v);
         if (!mask)
             continue;
         float ts[8], us[8], vs[8];
@@ -462,11 +491,12 @@ leaf_triangles_intersect(const isect_block8 *bl, uint32_t ntri, const simd_ray *
 }
 
 static inline __attribute__((always_inline)) bool
-leaf_triangles_occluded(const isect_block8 *bl, uint32_t ntri, const simd_ray *q, __m256 tmin, __m256 tmax)
+leaf_triangles_occluded(const isect_block8 *bl, uint32_t ntri, const simd_ray *q, const isect_ray_prep *r, __m256 tmin,
+                        __m256 tmax)
 {
     for (uint32_t k = 0; k < ntri; k++, bl++) {
         __m256 t, u, v;
-        if (tri_block_test(bl, q, tmin, tmax, &t, &u, &v))
+        if (tri_block_test(bl, q, r, tmin, tmax, &t, &u, &v))
             return true;
     }
     return false;
@@ -594,7 +624,7 @@ intersect_impl(const isect_scene *s, const isect_wide_bvh *w, isect_ray_prep *r,
                 if (simd_ray_leaf_setup(r, w, q))
                     return isect__wide_kernel_scalar.intersect(s, w, r, best);
             }
-            leaf_triangles_intersect(bl, ntri, q, tmin, best, &src);
+            leaf_triangles_intersect(bl, ntri, q, r, tmin, best, &src);
             if (__builtin_expect(ngen != 0, 0) && leaf_generic_intersect(s, bl + ntri, ngen, r, best))
                 src = (best_source){NULL, 0};
             limit = isect__cull_limit(best->t);
@@ -666,7 +696,7 @@ occluded_impl(const isect_scene *s, const isect_wide_bvh *w, isect_ray_prep *r, 
         {
             const isect_block8 *bl = &w->blocks[e.ref & ~ISECT_CHILD_LEAF];
             const uint32_t ntri = e.aux & 0xFF, ngen = (e.aux >> 8) & 0xFF;
-            if (leaf_triangles_occluded(bl, ntri, q, tmin, tmax))
+            if (leaf_triangles_occluded(bl, ntri, q, r, tmin, tmax))
                 return true;
             if (__builtin_expect(ngen != 0, 0) && leaf_generic_occluded(s, bl + ntri, ngen, r))
                 return true;

@@ -12,7 +12,8 @@
  * plane minus the ray origin exceeds FLT_MAX; user hits at t = -0 from just
  * outside a box face; rays with only denormal direction components;
  * triangles far from the ray origins and very short directions, where the
- * float triangle test overflows.
+ * float triangle test overflows; huge directions, where its depths
+ * underflow.
  */
 #define _POSIX_C_SOURCE 200809L
 #include "test_bvh_common.h"
@@ -795,6 +796,60 @@ static void test_far_triangles(tu_rng *rng)
     }
 }
 
+/*
+ * Depths that underflow (fuzz_rays): a ray of direction 8e34 (so Sz =
+ * 1.2e-35) through the corner of a 1e-6 triangle at (2, 2, 2), whose float
+ * T = U Az (-1.4e-48) became 0.  The scan kept that triangle as a hit at
+ * t = 0 over a sphere nearer the origin, which the BVH found first, culling
+ * the triangle's box.  The watertight test now takes T or det below FLT_MIN
+ * in double (every kernel the same way).  The fuzzer's scene and ray, and
+ * rays like it: origins near 0, huge directions through the scene's
+ * vertices; every kernel and quality, and the binary traversal, against the
+ * scan.
+ */
+static void test_underflowing_depths(tu_rng *rng)
+{
+    static const float fz_v[] = {-1, -1, -1, 1, -1, -1, 1, 1, -1, -1, 1, -1, -1, -1, 1, 1, -1, 1, 1, 1, 1,
+                                 -1, 1, 1, 2, 2, 2, 2.000001f, 2, 2, 2, 2.000001f, 2,
+                                 -1e30f, -1e30f, 50, 1e30f, -1e30f, 50, 0, 1e30f, 50};
+    static const uint32_t fz_i[] = {0, 1, 2, 0, 2, 3, 4, 6, 5, 4, 7, 6, 0, 4, 5, 0, 5, 1, 1, 5, 6, 1, 6,
+                                    2, 2, 6, 7, 2, 7, 3, 3, 7, 4, 3, 4, 0, 8, 9, 10, 11, 12, 13};
+    static const float fz_s[] = {0.25f, 0.5f, 0, 0.5f, 5, 5, 5, 1e-20f};
+    tscene t = {0};
+    float *v;
+    uint32_t *ix;
+    ts_add_mesh(&t, 14, 14, &v, &ix);
+    memcpy(v, fz_v, sizeof fz_v);
+    memcpy(ix, fz_i, sizeof fz_i);
+    memcpy(ts_spheres(&t, 's', rng, 2, 0, 1.0f), fz_s, sizeof fz_s);
+    const size_t n = 3000;
+    isect_ray *rays = malloc(n * sizeof *rays);
+    rays[0] = (isect_ray){{0x1.7dp-126f, 0x1.7f8p-126f, 0x1.814p-126f}, 0.0f,
+                          {0x1.f2f2f2p+115f, 0x1.f2f2f2p+115f, 0x1.f2f2f2p+115f}, 0x1.f2f2f2p+115f};
+    for (size_t i = 1; i < n; i++) {
+        isect_ray *r = &rays[i];
+        const float *target = &fz_v[3 * (tu_next(rng) % 11)]; /* the box's and the tiny triangle's corners */
+        const float scale = ldexpf(1.0f, 90 + (int)(tu_next(rng) % 30));
+        for (int k = 0; k < 3; k++) {
+            r->org[k] = tu_next(rng) % 4 ? ldexpf(tu_range(rng, -1.0f, 1.0f), -126) : 0.0f;
+            r->dir[k] = (target[k] - r->org[k]) * scale;
+        }
+        r->tmin = tu_next(rng) % 2 ? 0.0f : -INFINITY;
+        r->tmax = INFINITY;
+    }
+    answers ref = scan_answers(&t, rays, n);
+    CHECK_MSG(ref.hits[0].geom_id == 1 && ref.hits[0].prim_id == 0,
+              "the fuzzer's ray: scan geom %u prim %u t %a, not the sphere at 0x1.81a52ap-121", ref.hits[0].geom_id,
+              ref.hits[0].prim_id, ref.hits[0].t);
+    CHECK(answers_hits(&ref) > n / 2);
+    static const isect_build_quality qs[3] = {ISECT_BUILD_DEFAULT, ISECT_BUILD_FAST, ISECT_BUILD_HIGH};
+    diff_every_kernel(&t, &ref, rays, qs, 3, "underflowing depths");
+    compare_all(&t, rays, n, "underflowing depths");
+    answers_free(&ref);
+    free(rays);
+    ts_free(&t);
+}
+
 /* Rays of every kind isect__prepare_ray must sort: each of the eight
  * fields NaN, +-inf, +-0, denormal, huge or ordinary, intervals reversed,
  * empty, at +-inf or a single point, directions whose largest components
@@ -877,5 +932,6 @@ int main(void)
     test_denormal_directions(&rng);
     test_far_triangles(&rng);
     test_ray_setup_cases(&rng);
+    test_underflowing_depths(&rng);
     return tu_finish("test_bvh_degenerate");
 }
