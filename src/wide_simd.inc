@@ -335,60 +335,39 @@ static inline __attribute__((always_inline)) unsigned tri_block_test(const isect
     __m256 U = _mm256_sub_ps(_mm256_mul_ps(Cx, By), _mm256_mul_ps(Cy, Bx));
     __m256 V = _mm256_sub_ps(_mm256_mul_ps(Ax, Cy), _mm256_mul_ps(Ay, Cx));
     __m256 W = _mm256_sub_ps(_mm256_mul_ps(Bx, Ay), _mm256_mul_ps(By, Ax));
+    /*
+     * Lanes the float vector test cannot decide take the scalar test itself
+     * (isect__triangle_watertight, from the block's exact corner copies, so
+     * the same answer as the scan): those with a zero edge function, which
+     * it recomputes in double (the paper's fallback), and below those whose
+     * T or det is below the normal floats, which it redoes in double.  A
+     * lane with a zero edge function has U V W == 0, unless another of them
+     * is NaN (see below); so has a lane whose product underflows, so the
+     * exact zeros are found only then (one product and compare for the
+     * three compares, whose results gcc spilled).
+     */
     const __m256 zero = _mm256_setzero_ps();
-    /* A lane with a zero edge function has U V W == 0, unless another of
-     * them is NaN (see below); so has a lane whose product underflows,
-     * which the exact test in the fallback sorts out.  One product and
-     * compare instead of the three compares (whose results gcc spilled). */
-    unsigned ok;
-    if (__builtin_expect(_mm256_movemask_ps(_mm256_cmp_ps(_mm256_mul_ps(_mm256_mul_ps(U, V), W), zero, _CMP_EQ_OQ)) == 0,
-                         1)) {
-        /*
-         * No edge function is zero, but in lanes where another is NaN.
-         * The scalar test's "the signs agree and det != 0" is then "the
-         * three sign bits are equal" (det, a sum of nonzero terms of one
-         * sign, cannot be zero): the lanes whose (U ^ V) | (U ^ W) has its
-         * sign bit clear.  A NaN lane (an empty lane's NaN corners, or an
-         * overflow) is taken out here when U is NaN, and otherwise by the t
-         * test (det, T and t NaN); the scalar test lets it through to the t
-         * test, which rejects it, so the hits are the same, and a block
-         * whose only passing lanes are empty ones is left before the
-         * division.
-         */
-        const __m256 differ = _mm256_or_ps(_mm256_xor_ps(U, V), _mm256_xor_ps(U, W));
-        ok = ~(unsigned)_mm256_movemask_ps(differ) & (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(U, U, _CMP_ORD_Q));
-    } else {
-        const unsigned zmask = (unsigned)_mm256_movemask_ps(_mm256_or_ps(
+    unsigned scalar = 0;
+    if (__builtin_expect(_mm256_movemask_ps(_mm256_cmp_ps(_mm256_mul_ps(_mm256_mul_ps(U, V), W), zero, _CMP_EQ_OQ)) != 0,
+                         0))
+        scalar = (unsigned)_mm256_movemask_ps(_mm256_or_ps(
             _mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_EQ_OQ), _mm256_cmp_ps(V, zero, _CMP_EQ_OQ)),
             _mm256_cmp_ps(W, zero, _CMP_EQ_OQ)));
-        /* the paper's double-precision fallback, lane by lane */
-        float ax[8], ay[8], bx[8], by[8], cx[8], cy[8], uu[8], vv[8], ww[8];
-        _mm256_storeu_ps(ax, Ax), _mm256_storeu_ps(ay, Ay), _mm256_storeu_ps(bx, Bx);
-        _mm256_storeu_ps(by, By), _mm256_storeu_ps(cx, Cx), _mm256_storeu_ps(cy, Cy);
-        _mm256_storeu_ps(uu, U), _mm256_storeu_ps(vv, V), _mm256_storeu_ps(ww, W);
-        for (unsigned m = zmask; m; m &= m - 1) {
-            int l = __builtin_ctz(m);
-            uu[l] = (float)((double)cx[l] * (double)by[l] - (double)cy[l] * (double)bx[l]);
-            vv[l] = (float)((double)ax[l] * (double)cy[l] - (double)ay[l] * (double)cx[l]);
-            ww[l] = (float)((double)bx[l] * (double)ay[l] - (double)by[l] * (double)ax[l]);
-        }
-        U = _mm256_loadu_ps(uu);
-        V = _mm256_loadu_ps(vv);
-        W = _mm256_loadu_ps(ww);
-        /* the scalar test's comparisons (zeros allowed: edges hit): lanes
-         * with mixed signs or det == 0 are out (NaN det stays in, as in
-         * the scalar code, and fails the t test below) */
-        const __m256 neg = _mm256_or_ps(
-            _mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_LT_OQ), _mm256_cmp_ps(V, zero, _CMP_LT_OQ)),
-            _mm256_cmp_ps(W, zero, _CMP_LT_OQ));
-        const __m256 pos = _mm256_or_ps(
-            _mm256_or_ps(_mm256_cmp_ps(U, zero, _CMP_GT_OQ), _mm256_cmp_ps(V, zero, _CMP_GT_OQ)),
-            _mm256_cmp_ps(W, zero, _CMP_GT_OQ));
-        const __m256 det = _mm256_add_ps(_mm256_add_ps(U, V), W);
-        ok = (unsigned)_mm256_movemask_ps(
-            _mm256_andnot_ps(_mm256_and_ps(neg, pos), _mm256_cmp_ps(det, zero, _CMP_NEQ_UQ)));
-    }
-    if (ok == 0)
+    /*
+     * In the other lanes no edge function is zero, but where another is
+     * NaN.  The scalar test's "the signs agree and det != 0" is then "the
+     * three sign bits are equal" (det, a sum of nonzero terms of one sign,
+     * cannot be zero): the lanes whose (U ^ V) | (U ^ W) has its sign bit
+     * clear.  A NaN lane (an empty lane's NaN corners, or an overflow) is
+     * taken out here when U is NaN, and otherwise by the t test (det, T and
+     * t NaN); the scalar test lets it through to the t test, which rejects
+     * it, so the hits are the same, and a block whose only passing lanes
+     * are empty ones is left before the division.
+     */
+    const __m256 differ = _mm256_or_ps(_mm256_xor_ps(U, V), _mm256_xor_ps(U, W));
+    const unsigned ok =
+        ~scalar & ~(unsigned)_mm256_movemask_ps(differ) & (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(U, U, _CMP_ORD_Q));
+    if ((ok | scalar) == 0)
         return 0;
     const __m256 det = _mm256_add_ps(_mm256_add_ps(U, V), W);
     const __m256 Az = _mm256_mul_ps(q->neg_Sz, Akz);
@@ -399,21 +378,19 @@ static inline __attribute__((always_inline)) unsigned tri_block_test(const isect
     const __m256 t = _mm256_mul_ps(T, rcp);
     unsigned mask =
         ok & (unsigned)_mm256_movemask_ps(_mm256_and_ps(_mm256_cmp_ps(t, tmin, _CMP_GE_OQ), _mm256_cmp_ps(t, tmax, _CMP_LE_OQ)));
-    /* lanes whose T or det is below the normal floats: the scalar test
-     * redoes them in double (isect__triangle_watertight), so they take it */
+    /* the lanes whose T or det is below the normal floats (minps returns
+     * its second operand, |det|, when |T| is NaN, so such a lane with a
+     * tiny det goes too: the scalar test's answer is right for any lane) */
     const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff)), fmin = _mm256_set1_ps(FLT_MIN);
-    /* (minps returns its second operand, |det|, when |T| is NaN, so such
-     * a lane with a tiny det is taken too: the scalar test's answer is the
-     * right one for any lane) */
-    const unsigned tiny = ok & (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(
-                                   _mm256_min_ps(_mm256_and_ps(T, abs_mask), _mm256_and_ps(det, abs_mask)), fmin, _CMP_LT_OQ));
-    if (__builtin_expect(tiny != 0, 0)) {
+    scalar |= ok & (unsigned)_mm256_movemask_ps(_mm256_cmp_ps(
+                       _mm256_min_ps(_mm256_and_ps(T, abs_mask), _mm256_and_ps(det, abs_mask)), fmin, _CMP_LT_OQ));
+    if (__builtin_expect(scalar != 0, 0)) {
         float ts[8], us[8], vs[8];
         _mm256_storeu_ps(ts, t);
         _mm256_storeu_ps(us, _mm256_mul_ps(V, rcp));
         _mm256_storeu_ps(vs, _mm256_mul_ps(W, rcp));
         const float lo = _mm256_cvtss_f32(tmin), hi = _mm256_cvtss_f32(tmax);
-        for (unsigned m = tiny; m; m &= m - 1) {
+        for (unsigned m = scalar; m; m &= m - 1) {
             const int l = __builtin_ctz(m);
             float a[3], b[3], c[3];
             isect__block_corners(bl, l, a, b, c);
