@@ -203,6 +203,18 @@ static inline float *ts_add_mesh(tscene *t, size_t vcount, size_t tcount, float 
     return t->verts[i];
 }
 
+/* a mesh copied from literal arrays: vcount vertices (3 floats each) and
+ * tcount triangles (3 indices each) */
+static inline void ts_mesh_from_arrays(tscene *t, const float *verts, size_t vcount, const uint32_t *idx,
+                                       size_t tcount)
+{
+    float *v;
+    uint32_t *ix;
+    ts_add_mesh(t, vcount, tcount, &v, &ix);
+    memcpy(v, verts, 3 * vcount * sizeof *v);
+    memcpy(ix, idx, 3 * tcount * sizeof *ix);
+}
+
 /* triangle soup: each triangle its own 3 vertices, corners at centre c +
  * size * random offsets */
 static inline void ts_soup(tscene *t, tu_rng *rng, size_t n, int dist, float scale)

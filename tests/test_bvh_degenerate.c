@@ -557,11 +557,8 @@ static void test_triangles_at_float_limit(tu_rng *rng)
         11, 2, 1, 4, 3, 7, 2, 16, 6,
     };
     tscene t = {0};
-    float *v;
-    uint32_t *ix;
-    ts_add_mesh(&t, 18, 91, &v, &ix);
-    memcpy(v, verts, sizeof verts);
-    memcpy(ix, idx, sizeof idx);
+    _Static_assert(sizeof verts == 18 * 3 * sizeof(float) && sizeof idx == 91 * 3 * sizeof(uint32_t), "sizes");
+    ts_mesh_from_arrays(&t, verts, 18, idx, 91);
     const size_t nr = 2000;
     isect_ray *rays = malloc(nr * sizeof *rays);
     rays[0] = (isect_ray){{M, 0x1.ep+2f, M}, -0x1.2p+2f, {M, 0x1.dp+2f, -0x1.0000fep-53f}, INFINITY};
@@ -816,11 +813,8 @@ static void test_underflowing_depths(tu_rng *rng)
                                     2, 2, 6, 7, 2, 7, 3, 3, 7, 4, 3, 4, 0, 8, 9, 10, 11, 12, 13};
     static const float fz_s[] = {0.25f, 0.5f, 0, 0.5f, 5, 5, 5, 1e-20f};
     tscene t = {0};
-    float *v;
-    uint32_t *ix;
-    ts_add_mesh(&t, 14, 14, &v, &ix);
-    memcpy(v, fz_v, sizeof fz_v);
-    memcpy(ix, fz_i, sizeof fz_i);
+    _Static_assert(sizeof fz_v == 14 * 3 * sizeof(float) && sizeof fz_i == 14 * 3 * sizeof(uint32_t), "sizes");
+    ts_mesh_from_arrays(&t, fz_v, 14, fz_i, 14);
     memcpy(ts_spheres(&t, 's', rng, 2, 0, 1.0f), fz_s, sizeof fz_s);
     const size_t n = 3000;
     isect_ray *rays = malloc(n * sizeof *rays);
