@@ -4,7 +4,7 @@ the case spatial splits are for (issue 5: "measure the speed-up ...
 especially on Sponza and long thin triangles").
 
     bench/thin_triangles.py straws OUT.obj   # 100 000 slivers at random orientations
-    bench/thin_triangles.py planks OUT.obj   # 10 gratings of axis-aligned strips, 52 000 triangles
+    bench/thin_triangles.py planks OUT.obj   # 10 gratings of diagonal strips, 52 000 triangles
 
 straws: each triangle 0.25 long and 0.002 wide (aspect 125), its middle
 uniform in the unit cube, its direction uniform on the sphere, the third
@@ -21,9 +21,10 @@ overlap, which no object split can separate (Crytek Sponza's floors and
 walls, taken to the extreme).  Axis-aligned slivers would not do: sorted
 along their narrow axis, their boxes hardly overlap.
 
-Deterministic (a fixed linear congruential generator, not Python's random),
-so the same file on every machine.  Vertices are written with 9
-significant digits, which a float reads back exactly.
+Deterministic: a fixed linear congruential generator, not Python's
+random, so the same file wherever Python's math functions round alike
+(glibc's do).  Vertices are written with 9 significant digits, and the
+OBJ readers round them to float.
 """
 import math
 import sys
