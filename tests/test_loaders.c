@@ -420,7 +420,7 @@ static void test_obj_errors(void)
     p = write_text("e_inf.obj", "v 0 0 0\nv 1 2 3\n\nv -inf 0 0\n");
     EXPECT_FAIL(p, ":4:", "non-finite");
     p = write_text("e_ovf.obj", "v 1e39 0 0\n");
-    EXPECT_FAIL(p, ":1:", "non-finite");
+    EXPECT_FAIL(p, ":1:", "coordinate 1e39 (infinite, NaN or beyond");
     p = write_text("e_junk.obj", "v 0 0 0\nv 1 2 3x\n");
     EXPECT_FAIL(p, ":2:", "malformed");
     p = write_text("e_zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 0 1 2\n");

@@ -146,8 +146,13 @@ static bool parse_vertex(obj_state *s, const char *p)
         const char *e = mesh_parse_float(p, &out[k]);
         if (!e || !is_end(*e))
             return fail(s, "malformed vertex coordinate");
-        if (!isfinite(out[k]))
-            return fail(s, "non-finite vertex coordinate");
+        if (!isfinite(out[k])) {
+            /* inf, nan, or a number beyond the float range (1e39 rounds to inf) */
+            char what[96];
+            snprintf(what, sizeof what, "non-finite vertex coordinate %.*s (infinite, NaN or beyond +-3.4e38)",
+                     (int)(e - p < 32 ? e - p : 32), p);
+            return fail(s, what);
+        }
         p = e;
     }
     s->nv++; /* anything after the third number is ignored */

@@ -568,7 +568,8 @@ static bool read_vertices(ply_state *s, const ply_elem *e, const int xyz[3], ply
                 return false;
             if (!isfinite(out[k])) {
                 char msg[160];
-                snprintf(msg, sizeof msg, "non-finite vertex coordinate %s (vertex %llu)", p->name,
+                snprintf(msg, sizeof msg,
+                         "non-finite vertex coordinate %s of vertex %llu (infinite, NaN or beyond +-3.4e38)", p->name,
                          (unsigned long long)r);
                 return fail_here(s, at, msg);
             }
