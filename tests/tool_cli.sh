@@ -59,6 +59,26 @@ expect_fail "trace --threads 0" "$ISECT" trace "$T/tri.obj" --rays "$T/two.rays"
 expect_fail "trace --accel bogus" "$ISECT" trace "$T/tri.obj" --rays "$T/two.rays" --accel bogus
 expect_fail "trace --quality bogus" "$ISECT" trace "$T/tri.obj" --rays "$T/two.rays" --quality bogus
 expect_fail "trace a missing scene" "$ISECT" trace "$T/none.obj" --rays "$T/two.rays"
+expect_fail "trace --split-budget nan" "$ISECT" trace "$T/tri.obj" --rays "$T/two.rays" --split-budget nan
+expect_fail "trace --split-budget 1x" "$ISECT" trace "$T/tri.obj" --rays "$T/two.rays" --split-budget 1x
+expect_fail "info --split-budget without value" "$ISECT" info "$T/tri.obj" --split-budget
+expect_fail "bench --b-split-budget inf" "$ISECT" bench --b-split-budget inf
+# --split-budget reaches the build: four gratings of 40 diagonal strips, whose
+# spatial splits (quality high) fill whatever budget they are given
+awk 'BEGIN { n = 0; for (L = 0; L < 4; L++) { y = 0.1 * L; z0 = L % 2; z1 = 1 - z0;
+  for (i = 0; i < 40; i++) { u0 = i / 40; u1 = u0 + 0.5 / 40;
+    printf "v %g %g %g\nv %g %g %g\n", u0, y, z0, u0 + 1, y, z1;
+    printf "v %g %g %g\nv %g %g %g\n", u1 + 1, y, z1, u1, y, z0;
+    printf "f %d %d %d\nf %d %d %d\n", n + 1, n + 2, n + 3, n + 1, n + 3, n + 4; n += 4 } } }' >"$T/strips.obj"
+for budget in -1 1; do
+    "$ISECT" info "$T/strips.obj" --quality high --split-budget $budget >"$T/info.$budget" 2>&1 ||
+        bad "info --split-budget $budget"
+done
+if grep -q 'references: *320 ' "$T/info.-1" && grep -q 'references: *640 ' "$T/info.1"; then
+    ok "info --split-budget -1 / 1: 320 / 640 references"
+else
+    bad "info --split-budget -1 / 1: $(grep references "$T/info.-1") / $(grep references "$T/info.1")"
+fi
 expect_fail "bench --threads x" "$ISECT" bench --threads x
 expect_fail "bench --threads 1,,2" "$ISECT" bench --threads 1,,2x
 expect_fail "bench --repeat 0" "$ISECT" bench --repeat 0

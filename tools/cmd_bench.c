@@ -5,9 +5,10 @@
  * triangle, and the median Mrays/s of each set at each thread count.  With
  * --vs-embree, Embree 3 runs in the same process on the same rays (same
  * chunking, same threads), the ratio isect/Embree is printed, and the hits
- * are compared by the rules of PROTOCOL.md §5.  With --b-quality and/or
- * --b-env, a second isect scene B (another build quality, or an environment
- * variable the library reads at commit, such as ISECT_KERNEL) is built from
+ * are compared by the rules of PROTOCOL.md §5.  With --b-quality,
+ * --b-split-budget and/or --b-env, a second isect scene B (another build
+ * quality or split budget, or an environment variable the library reads at
+ * commit, such as ISECT_KERNEL) is built from
  * the same mesh and traced on the same rays.  All of them alternate pass by
  * pass (A, B, Embree, A, ...), and each ratio is the median over the rounds
  * of the ratio of neighbouring passes: on a shared machine the drift
@@ -40,6 +41,8 @@ static const char *bench_usage =
     "                        default: PROTOCOL.md §4's rule\n"
     "  --seed S              diffuse-ray seed (default 1)\n"
     "  --quality fast|default|high   isect BVH build quality (default: default)\n"
+    "  --split-budget F      spatial splits' extra references per primitive (0: the\n"
+    "                        quality's default, negative: none)\n"
     "  --vs-embree           also run Embree 3 in process (rtcIntersect1/rtcOccluded1),\n"
     "                        alternating with isect pass by pass; print isect/Embree (the\n"
     "                        median of the pass-by-pass ratios) and the hit disagreements\n"
@@ -53,6 +56,7 @@ static const char *bench_usage =
     "                        A's in any bit\n"
     "  --b-env VAR=VALUE     scene B is committed with VAR=VALUE in the environment (e.g.\n"
     "                        ISECT_KERNEL=avx2); alone, B has A's quality\n"
+    "  --b-split-budget F    scene B is built with this split budget (else A's)\n"
     "  --csv FILE            one row per (scene, set, threads)\n";
 
 #define MAX_THREAD_COUNTS 16
@@ -139,10 +143,12 @@ typedef struct bench_opts {
     const char *camera_arg, *camera_file, *ref_dir;
     uint64_t seed;
     isect_build_quality quality;
+    float split_budget;
     bool vs_embree;
     /* scene B (--b-quality, --b-env) */
     bool with_b;
     isect_build_quality b_quality;
+    float b_split_budget;
     const char *b_env; /* "VAR=VALUE" or NULL */
     FILE *csv;
 } bench_opts;
@@ -199,8 +205,8 @@ static double median_speedup(const double *x, const double *y, long repeat, doub
  * quality q, with env ("VAR=VALUE", or NULL) set in the environment during
  * the commit only; the build time in *ms.  NULL on failure, after an error
  * message that starts with `what`. */
-static isect_scene *build_scene(const tool_mesh *mesh, unsigned threads, isect_build_quality q, const char *env,
-                                const char *what, double *ms)
+static isect_scene *build_scene(const tool_mesh *mesh, unsigned threads, isect_build_quality q, float budget,
+                                const char *env, const char *what, double *ms)
 {
     char var[256] = "", *old = NULL;
     bool had = false;
@@ -221,6 +227,7 @@ static isect_scene *build_scene(const tool_mesh *mesh, unsigned threads, isect_b
     isect_build_options_init(&bo);
     bo.threads = threads;
     bo.quality = q;
+    bo.split_budget = budget;
     isect_status st = isect_scene_create(&scene);
     if (st == ISECT_OK)
         st = isect_scene_add_triangles(scene, mesh->vertices, mesh->vertex_count, 0, mesh->indices,
@@ -337,9 +344,9 @@ static int bench_scene(const char *path, const bench_opts *o)
             isect_scene_release(scene);
             isect_scene_release(scene_b);
             scene = scene_b = NULL;
-            if (!(scene = build_scene(&mesh, T, o->quality, NULL, "", &bt[k])) ||
-                (o->with_b &&
-                 !(scene_b = build_scene(&mesh, T, o->b_quality, o->b_env, "scene B: ", &bt[o->build_repeat + k]))))
+            if (!(scene = build_scene(&mesh, T, o->quality, o->split_budget, NULL, "", &bt[k])) ||
+                (o->with_b && !(scene_b = build_scene(&mesh, T, o->b_quality, o->b_split_budget, o->b_env,
+                                                      "scene B: ", &bt[o->build_repeat + k]))))
                 goto done;
         }
         build_ms = tool_median(bt, (size_t)o->build_repeat);
@@ -512,7 +519,7 @@ int cmd_bench(int argc, char **argv)
     o.build_repeat = 1;
     o.seed = 1;
     o.quality = ISECT_BUILD_DEFAULT;
-    bool b_quality_set = false;
+    bool b_quality_set = false, b_budget_set = false;
     const char **scenes = calloc((size_t)argc + 1, sizeof *scenes);
     int nscenes = 0;
     if (!scenes)
@@ -589,6 +596,15 @@ int cmd_bench(int argc, char **argv)
                 free(scenes);
                 return TOOL_EXIT_USAGE;
             }
+        } else if (!strcmp(a, "--split-budget") || !strcmp(a, "--b-split-budget")) {
+            NEED_VALUE();
+            const bool b = a[2] == 'b';
+            if (!tool_parse_split_budget(cmd, a, v, b ? &o.b_split_budget : &o.split_budget)) {
+                free(scenes);
+                return TOOL_EXIT_USAGE;
+            }
+            if (b)
+                o.with_b = b_budget_set = true;
         } else if (!strcmp(a, "--vs-embree")) {
             o.vs_embree = true;
         } else if (!strcmp(a, "--b-quality")) {
@@ -616,6 +632,8 @@ int cmd_bench(int argc, char **argv)
     }
     if (o.with_b && !b_quality_set)
         o.b_quality = o.quality;
+    if (o.with_b && !b_budget_set)
+        o.b_split_budget = o.split_budget;
     if (o.vs_embree && !tool_embree_available())
         BAD("--vs-embree: this isect was built without Embree 3 (install libembree-dev, "
             "reconfigure and rebuild)");

@@ -24,6 +24,8 @@ static const char *info_usage =
     "  --accel bvh|scan        acceleration structure (default bvh)\n"
     "  --quality default|fast|high\n"
     "                          BVH build quality (default: default)\n"
+    "  --split-budget F        spatial splits' extra references per primitive (0: the\n"
+    "                          quality's default, negative: none)\n"
     "  --leaf N                maximum primitives per leaf (default: library's)\n"
     "  --threads N             build threads (default 0: every core)\n"
     "  --no-build              only load and describe the mesh\n"
@@ -104,6 +106,10 @@ int cmd_info(int argc, char **argv)
         } else if (strcmp(a, "--quality") == 0) {
             const char *v = tool_opt_value(cmd, argc, argv, &i);
             if (!v || !tool_parse_quality(cmd, v, &opt.quality))
+                return TOOL_EXIT_USAGE;
+        } else if (strcmp(a, "--split-budget") == 0) {
+            const char *v = tool_opt_value(cmd, argc, argv, &i);
+            if (!v || !tool_parse_split_budget(cmd, a, v, &opt.split_budget))
                 return TOOL_EXIT_USAGE;
         } else if (strcmp(a, "--leaf") == 0 || strcmp(a, "--threads") == 0) {
             long n;

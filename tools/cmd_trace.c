@@ -72,6 +72,8 @@ static const char *trace_usage =
     "  --repeat K            timed passes after one untimed warm-up (default 5)\n"
     "  --accel bvh|scan      acceleration structure (default bvh)\n"
     "  --quality fast|default|high   BVH build quality (default: default)\n"
+    "  --split-budget F      spatial splits' extra references per primitive (0: the\n"
+    "                        quality's default, negative: none)\n"
     "The last line is machine-readable: isect mode=single threads=... rays=... build_ms=...\n"
     "mrays_per_s=... occluded=... (the fields of embree-peer trace's last line).\n";
 
@@ -113,6 +115,11 @@ int cmd_trace(int argc, char **argv)
             if (!(v = tool_opt_value(cmd, argc, argv, &i)))
                 return TOOL_EXIT_USAGE;
             if (!tool_parse_quality(cmd, v, &opt.quality))
+                return TOOL_EXIT_USAGE;
+        } else if (!strcmp(a, "--split-budget")) {
+            if (!(v = tool_opt_value(cmd, argc, argv, &i)))
+                return TOOL_EXIT_USAGE;
+            if (!tool_parse_split_budget(cmd, a, v, &opt.split_budget))
                 return TOOL_EXIT_USAGE;
         } else if (a[0] == '-' && a[1]) {
             tool_error(cmd, "unknown option '%s' (see isect trace --help)", a);

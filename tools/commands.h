@@ -40,6 +40,8 @@ bool tool_parse_long(const char *s, long lo, long hi, long *out);
  * they print the error for `cmd` and return false. */
 bool tool_parse_accel(const char *cmd, const char *s, isect_accel *out);
 bool tool_parse_quality(const char *cmd, const char *s, isect_build_quality *out);
+/* isect_build_options.split_budget (option opt's value s): a finite number */
+bool tool_parse_split_budget(const char *cmd, const char *opt, const char *s, float *out);
 bool tool_parse_size(const char *s, int *w, int *h);           /* "WxH" */
 bool tool_parse_floats(const char *s, int n, double *out);      /* "a,b,c" */
 

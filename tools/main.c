@@ -85,6 +85,19 @@ bool tool_parse_quality(const char *cmd, const char *s, isect_build_quality *out
     return true;
 }
 
+bool tool_parse_split_budget(const char *cmd, const char *opt, const char *s, float *out)
+{
+    char *end;
+    errno = 0;
+    const double v = strtod(s, &end);
+    if (end == s || *end || !isfinite(v) || fabs(v) > 1e6) {
+        tool_error(cmd, "%s: expected a number (0 = the default, negative = no spatial splits), got '%s'", opt, s);
+        return false;
+    }
+    *out = (float)v;
+    return true;
+}
+
 bool tool_parse_long(const char *s, long lo, long hi, long *out)
 {
     char *end;
