@@ -145,7 +145,7 @@ typedef struct bench_opts {
     isect_build_quality quality;
     float split_budget;
     bool vs_embree;
-    /* scene B (--b-quality, --b-env) */
+    /* scene B (--b-quality, --b-split-budget, --b-env) */
     bool with_b;
     isect_build_quality b_quality;
     float b_split_budget;
@@ -201,10 +201,10 @@ static double median_speedup(const double *x, const double *y, long repeat, doub
     return tool_median(scratch, (size_t)repeat);
 }
 
-/* Commit a scene of the mesh's triangles with `threads` threads and
- * quality q, with env ("VAR=VALUE", or NULL) set in the environment during
- * the commit only; the build time in *ms.  NULL on failure, after an error
- * message that starts with `what`. */
+/* Commit a scene of the mesh's triangles with `threads` threads, quality q
+ * and split budget `budget`, with env ("VAR=VALUE", or NULL) set in the
+ * environment during the commit only; the build time in *ms.  NULL on
+ * failure, after an error message that starts with `what`. */
 static isect_scene *build_scene(const tool_mesh *mesh, unsigned threads, isect_build_quality q, float budget,
                                 const char *env, const char *what, double *ms)
 {
