@@ -66,6 +66,13 @@ struct isect_bvh {
     isect_leaf_id *ids;    /* instead of prims when the tree is built only to be
                             * collapsed into the wide one: the same order */
     size_t prim_count;
+    /* With ids: the build's reference array, spare_bytes long, its pages
+     * already faulted in, kept for the collapse to reuse as its leaf blocks
+     * (isect__wide_from_bvh_stats takes it; NULL once taken or freed).  A
+     * fresh page's first touch is the kernel clearing it, 0.1-4 ms a 2 MiB
+     * page on this VM: BENCHMARKS.md, "Fifteenth session". */
+    void *spare;
+    size_t spare_bytes;
     unsigned max_leaf;     /* the leaf size bound the tree was built with */
     unsigned depth;        /* levels (1 = the root is a leaf; 0 = empty) */
 };

@@ -246,7 +246,18 @@ static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned
 {
     static const char *fn = "isect_scene_commit";
     const size_t refs_cap = o.accel == ISECT_ACCEL_BVH ? isect__bvh_ref_capacity(&o, s->prim_count) : s->prim_count;
-    isect_prim_ref *refs = isect__alloc_array(&s->alloc, refs_cap, sizeof *refs);
+    const bool binary = keep_binary_tree();
+    size_t refs_bytes = 0;
+    const bool refs_fit = isect__mul_size(refs_cap, sizeof(isect_prim_ref), &refs_bytes);
+    if (refs_fit && o.accel == ISECT_ACCEL_BVH && !binary) {
+        /* room for the leaf blocks the collapse writes over the references
+         * (isect_bvh.spare: pages the build has touched are not touched
+         * fresh again); pages never written are never touched */
+        size_t blocks_bytes;
+        if (isect__mul_size(s->prim_count, ISECT_WIDE_BLOCK_BYTES_HINT, &blocks_bytes) && blocks_bytes > refs_bytes)
+            refs_bytes = blocks_bytes;
+    }
+    isect_prim_ref *refs = refs_fit ? isect__alloc(&s->alloc, refs_bytes) : NULL;
     if (!refs)
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory for %zu primitive bounds", fn,
                            s->prim_count);
@@ -322,8 +333,7 @@ static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned
     s->options = o;
     if (o.accel == ISECT_ACCEL_BVH) {
         double t0 = now_seconds();
-        const bool binary = keep_binary_tree();
-        isect_status bs = isect__bvh_build(s, refs, n, refs_cap, &o, binary);
+        isect_status bs = isect__bvh_build(s, refs, n, refs_cap, refs_bytes, &o, binary);
         if (bs == ISECT_OK && !binary) {
             bs = build_wide(s);
             if (bs != ISECT_OK)

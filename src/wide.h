@@ -142,6 +142,12 @@ const isect_wide_kernel *isect__wide_select_kernel(void);
 /* Every kernel this CPU can run, for the tests (NULL-terminated). */
 const isect_wide_kernel *const *isect__wide_kernels_available(void);
 
+/* About the bytes of leaf blocks the collapse writes a primitive: 44 a
+ * lane, 1.09-1.11 lanes a reference on the benchmark scenes (48-49 bytes),
+ * and some room; the scene allocates its reference array this big, for the
+ * blocks to reuse (isect_bvh.spare). */
+#define ISECT_WIDE_BLOCK_BYTES_HINT ((size_t)52)
+
 /* See isect_wide_bvh.leaf_sz_limit. */
 #define ISECT_LEAF_SAFE_ORIGIN 1e10f
 

@@ -797,8 +797,10 @@ static void free_plan(collapse *c)
 
 /* The collapse of the binary tree seen through v, or of bvh_build.c's tree
  * b (read directly; v then describes the same tree). */
+/* spare: NULL, or an allocation of spare_bytes the blocks may take (then
+ * *spare becomes NULL; otherwise the caller still owns it) */
 static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, const struct isect_bvh *b,
-                               isect_wide_bvh *w, isect_scene_stats *stats)
+                               isect_wide_bvh *w, isect_scene_stats *stats, void **spare, size_t spare_bytes)
 {
     memset(w, 0, sizeof *w);
     w->root = ISECT_CHILD_EMPTY;
@@ -898,7 +900,19 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
         blocks += c.tasks[i].blocks;
     }
     w->nodes = isect__alloc_array(al, nodes ? nodes : 1, sizeof(isect_node8));
-    w->blocks = isect__alloc_array(al, blocks ? blocks : 1, sizeof(isect_block8));
+    /* the blocks in the spare when they fit: its pages, the build's
+     * references, are already faulted in (every block is written whole
+     * by its leaf, clear_block) */
+    size_t block_bytes;
+    if (*spare && isect__mul_size(blocks ? blocks : 1, sizeof(isect_block8), &block_bytes) &&
+        block_bytes <= spare_bytes) {
+        w->blocks = *spare;
+        *spare = NULL;
+    } else {
+        isect__free(al, *spare);
+        *spare = NULL;
+        w->blocks = isect__alloc_array(al, blocks ? blocks : 1, sizeof(isect_block8));
+    }
     if (!w->nodes || !w->blocks) {
         free_plan(&c);
         isect__wide_release(s, w);
@@ -956,7 +970,8 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
 
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w)
 {
-    return wide_build(s, v, NULL, w, NULL);
+    void *spare = NULL;
+    return wide_build(s, v, NULL, w, NULL, &spare, 0);
 }
 
 void isect__wide_release(const isect_scene *s, isect_wide_bvh *w)
@@ -1013,7 +1028,8 @@ isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *
 {
     isect_bvh2_view v = {b, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
                          bvh2_leaf_prims, bvh2_prim};
-    return wide_build(s, &v, b, w, NULL);
+    void *spare = NULL;
+    return wide_build(s, &v, b, w, NULL, &spare, 0);
 }
 
 isect_status isect__wide_from_bvh_stats(const isect_scene *s, struct isect_bvh *b, isect_wide_bvh *w,
@@ -1021,7 +1037,10 @@ isect_status isect__wide_from_bvh_stats(const isect_scene *s, struct isect_bvh *
 {
     isect_bvh2_view v = {b, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
                          bvh2_leaf_prims, bvh2_prim};
-    isect_status r = wide_build(s, &v, b, w, st);
+    void *spare = b->spare;
+    b->spare = NULL;
+    isect_status r = wide_build(s, &v, b, w, st, &spare, b->spare_bytes);
+    isect__free(&s->alloc, spare); /* when the blocks did not take it */
     b->depth = (unsigned)st->max_depth;
     return r;
 }
