@@ -73,6 +73,7 @@ struct isect_bvh {
      * page on this VM: BENCHMARKS.md, "Fifteenth session". */
     void *spare;
     size_t spare_bytes;
+    size_t spare_touched; /* its first bytes written, the references' */
     unsigned max_leaf;     /* the leaf size bound the tree was built with */
     unsigned depth;        /* levels (1 = the root is a leaf; 0 = empty) */
 };

@@ -168,6 +168,7 @@ isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim
     } else {
         bvh->spare = refs; /* for the collapse's leaf blocks */
         bvh->spare_bytes = refs_bytes;
+        bvh->spare_touched = count * sizeof *refs;
     }
     bvh->nodes = nodes;
     bvh->node_count = node_count;

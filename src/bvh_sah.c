@@ -236,6 +236,17 @@ static size_t par_bin_chunk(size_t n, unsigned threads)
     return chunk;
 }
 
+/* The most chunks par_bin_chunk makes on `threads` threads: 4 threads + 1
+ * (a chunk is at least n / (4 threads) and 8192 > 4 threads), at most
+ * PAR_BIN_CHUNKS.  The binsets are allocated for these only: 64 of them
+ * (18 KB each, for 128 bins) were one 2 MiB huge page, which the kernel
+ * cleared whole for the few a node uses (about 5 ms on this VM). */
+static size_t par_bin_max_chunks(unsigned threads)
+{
+    const size_t m = 4 * (size_t)threads + 1;
+    return m < PAR_BIN_CHUNKS ? m : PAR_BIN_CHUNKS;
+}
+
 static void par_bin_range(void *ctx, size_t b, size_t e)
 {
     par_bin_job *job = ctx;
@@ -1415,10 +1426,10 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
         bins = isect__alloc(alloc, sizeof *bins);
         ok = bins != NULL;
         if (ok && count >= PAR_BIN_MIN && ctx.threads > 1) {
-            ctx.par_bins = isect__alloc_array(alloc, PAR_BIN_CHUNKS, sizeof *ctx.par_bins);
+            ctx.par_bins = isect__alloc_array(alloc, par_bin_max_chunks(ctx.threads), sizeof *ctx.par_bins);
             ok = ctx.par_bins != NULL;
             if (ok && ctx.spatial_min) {
-                ctx.par_sbins = isect__alloc_array(alloc, PAR_BIN_CHUNKS, sizeof *ctx.par_sbins);
+                ctx.par_sbins = isect__alloc_array(alloc, par_bin_max_chunks(ctx.threads), sizeof *ctx.par_sbins);
                 ok = ctx.par_sbins != NULL;
             }
         }
