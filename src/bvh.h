@@ -63,8 +63,10 @@ struct isect_bvh {
     isect_bvh_node *nodes; /* node_count entries (0 for an empty scene) */
     size_t node_count;
     isect_bvh_prim *prims; /* prim_count entries, leaf order (NULL: see ids) */
-    isect_leaf_id *ids;    /* instead of prims when the tree is built only to be
-                            * collapsed into the wide one: the same order */
+    uint32_t *ids;         /* instead of prims when the tree is built only to be
+                            * collapsed into the wide one: the same order,
+                            * scene-wide primitive indices (geometry
+                            * prim_offset + prim_id, isect__prim_of_index) */
     size_t prim_count;
     /* With ids: the build's reference array, spare_bytes long, its pages
      * already faulted in, kept for the collapse to reuse as its leaf blocks

@@ -44,15 +44,17 @@ static void prims_range(void *p, size_t begin, size_t end)
 }
 
 typedef struct ids_job {
+    const isect_scene *s;
     const isect_prim_ref *refs;
-    isect_leaf_id *ids;
+    uint32_t *ids;
 } ids_job;
 
 static void ids_range(void *p, size_t begin, size_t end)
 {
     ids_job *job = p;
+    const isect_geometry *g = job->s->geoms;
     for (size_t i = begin; i < end; i++)
-        job->ids[i] = (isect_leaf_id){job->refs[i].geom_id, job->refs[i].prim_id};
+        job->ids[i] = g[job->refs[i].geom_id].prim_offset + job->refs[i].prim_id;
 }
 
 /* --------------------------------------------------------------- stats */
@@ -145,12 +147,12 @@ isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim
                                size_t count, isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
                                unsigned threads)
 {
-    isect_leaf_id *ids = NULL;
+    uint32_t *ids = NULL;
     if (prims) {
         prims_job pj = {s, refs, prims};
         isect__parallel_for(count, 16384, threads, prims_range, &pj);
     } else {
-        /* the ids (8 bytes) instead of the references (32), which the
+        /* the ids (4 bytes) instead of the references (32), which the
          * collapse then overwrites with its leaf blocks (bvh->spare) */
         ids = isect__alloc_array(&s->alloc, count, sizeof *ids);
         if (!ids) {
@@ -160,7 +162,7 @@ isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim
             return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "isect_scene_commit: out of memory for the BVH leaves");
         }
         isect__prefault(ids, count * sizeof *ids, threads);
-        ids_job ij = {refs, ids};
+        ids_job ij = {s, refs, ids};
         isect__parallel_for(count, 65536, threads, ids_range, &ij);
     }
     if (prims) {

@@ -304,6 +304,30 @@ struct isect_scene {
     const struct isect_wide_kernel *kernel;  /* the wide tree's traversal kernel */
 };
 
+/* The geometry and primitive of scene-wide primitive index x
+ * (g->prim_offset + prim_id, x < s->prim_count): a binary search over the
+ * geometries' offsets, from geometry *hint (updated; the references of a
+ * leaf mostly come from one geometry). */
+static inline void isect__prim_of_index(const isect_scene *s, uint32_t x, uint32_t *hint, uint32_t *geom,
+                                        uint32_t *prim)
+{
+    uint32_t g = *hint;
+    if (g >= s->geom_count || x < s->geoms[g].prim_offset ||
+        (g + 1 < s->geom_count && x >= s->geoms[g + 1].prim_offset)) {
+        uint32_t lo = 0, hi = s->geom_count - 1; /* the last geometry whose offset is <= x */
+        while (lo < hi) {
+            const uint32_t mid = lo + (hi - lo + 1) / 2;
+            if (s->geoms[mid].prim_offset <= x)
+                lo = mid;
+            else
+                hi = mid - 1;
+        }
+        g = *hint = lo;
+    }
+    *geom = g;
+    *prim = x - s->geoms[g].prim_offset;
+}
+
 /* Append a zeroed geometry of `kind` with prim_count primitives to an
  * uncommitted scene (checks the scene, the limits, and grows the array);
  * *out points into s->geoms until the next append. */

@@ -117,7 +117,7 @@ typedef struct collapse {
      * collapse is given it (isect__wide_from_bvh): nodes, and the leaf
      * primitives' ids in ids or prims */
     const isect_bvh_node *bn;
-    const isect_leaf_id *bids;
+    const uint32_t *bids;
     const isect_bvh_prim *bprims;
     isect_wide_bvh *w;
     node_plan *plan;         /* the collapse plan and primitive count, per binary node */
@@ -210,11 +210,11 @@ static inline void bin_leaf_prims(const collapse *c, uint32_t node, uint32_t *fi
     }
 }
 
-static inline void bin_prim(const collapse *c, uint32_t index, uint32_t *geom, uint32_t *prim)
+/* hint: see isect__prim_of_index */
+static inline void bin_prim(const collapse *c, uint32_t index, uint32_t *hint, uint32_t *geom, uint32_t *prim)
 {
     if (c->bids) {
-        *geom = c->bids[index].geom_id;
-        *prim = c->bids[index].prim_id;
+        isect__prim_of_index(c->s, c->bids[index], hint, geom, prim);
     } else if (c->bprims) {
         *geom = c->bprims[index].geom_id;
         *prim = c->bprims[index].prim_id;
@@ -312,9 +312,10 @@ static dp_cost plan_subtree(collapse *c, uint32_t node)
         uint32_t first, n, t = 0;
         bin_leaf_prims(c, node, &first, &n);
         if (c->subtree_tris) {
+            uint32_t hint = 0;
             for (uint32_t i = 0; i < n; i++) {
                 uint32_t g, p;
-                bin_prim(c, first + i, &g, &p);
+                bin_prim(c, first + i, &hint, &g, &p);
                 t += is_triangle_geom(c, g);
             }
             c->subtree_tris[node] = t;
@@ -369,8 +370,9 @@ static void gather(collapse *c, uint32_t node, isect_leaf_id *out, uint32_t *n)
     if (bin_is_leaf(c, node)) {
         uint32_t first, count;
         bin_leaf_prims(c, node, &first, &count);
+        uint32_t hint = 0;
         for (uint32_t i = 0; i < count; i++, (*n)++)
-            bin_prim(c, first + i, &out[*n].geom_id, &out[*n].prim_id);
+            bin_prim(c, first + i, &hint, &out[*n].geom_id, &out[*n].prim_id);
         return;
     }
     uint32_t l, r;
@@ -990,47 +992,55 @@ void isect__wide_release(const isect_scene *s, isect_wide_bvh *w)
 
 /* ------------------------------------------- the view of bvh_build.c's tree */
 
+/* (the collapse reads such a tree directly, c->bn and c->bids or
+ * c->bprims; the view is its common interface) */
+typedef struct bvh2_ctx {
+    const struct isect_bvh *b;
+    const isect_scene *s; /* for the ids' geometries */
+} bvh2_ctx;
+
 static bool bvh2_is_leaf(const void *ctx, uint32_t node)
 {
-    return ((const struct isect_bvh *)ctx)->nodes[node].count != 0;
+    return ((const bvh2_ctx *)ctx)->b->nodes[node].count != 0;
 }
 
 static void bvh2_children(const void *ctx, uint32_t node, uint32_t *l, uint32_t *r)
 {
-    const isect_bvh_node *n = &((const struct isect_bvh *)ctx)->nodes[node];
+    const isect_bvh_node *n = &((const bvh2_ctx *)ctx)->b->nodes[node];
     *l = n->index;
     *r = n->index + 1;
 }
 
 static void bvh2_bounds(const void *ctx, uint32_t node, float lo[3], float hi[3])
 {
-    const isect_bvh_node *n = &((const struct isect_bvh *)ctx)->nodes[node];
+    const isect_bvh_node *n = &((const bvh2_ctx *)ctx)->b->nodes[node];
     memcpy(lo, n->lo, sizeof n->lo);
     memcpy(hi, n->hi, sizeof n->hi);
 }
 
 static void bvh2_leaf_prims(const void *ctx, uint32_t node, uint32_t *first, uint32_t *count)
 {
-    const isect_bvh_node *n = &((const struct isect_bvh *)ctx)->nodes[node];
+    const isect_bvh_node *n = &((const bvh2_ctx *)ctx)->b->nodes[node];
     *first = n->index;
     *count = n->count;
 }
 
 static void bvh2_prim(const void *ctx, uint32_t index, uint32_t *geom_id, uint32_t *prim_id)
 {
-    const struct isect_bvh *b = ctx;
-    if (b->prims) {
-        *geom_id = b->prims[index].geom_id;
-        *prim_id = b->prims[index].prim_id;
+    const bvh2_ctx *x = ctx;
+    if (x->b->prims) {
+        *geom_id = x->b->prims[index].geom_id;
+        *prim_id = x->b->prims[index].prim_id;
     } else {
-        *geom_id = b->ids[index].geom_id;
-        *prim_id = b->ids[index].prim_id;
+        uint32_t hint = 0;
+        isect__prim_of_index(x->s, x->b->ids[index], &hint, geom_id, prim_id);
     }
 }
 
 isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *b, isect_wide_bvh *w)
 {
-    isect_bvh2_view v = {b, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
+    const bvh2_ctx x = {b, s};
+    isect_bvh2_view v = {&x, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
                          bvh2_leaf_prims, bvh2_prim};
     void *spare = NULL;
     return wide_build(s, &v, b, w, NULL, &spare, 0, 0);
@@ -1039,7 +1049,8 @@ isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *
 isect_status isect__wide_from_bvh_stats(const isect_scene *s, struct isect_bvh *b, isect_wide_bvh *w,
                                         isect_scene_stats *st)
 {
-    isect_bvh2_view v = {b, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
+    const bvh2_ctx x = {b, s};
+    isect_bvh2_view v = {&x, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
                          bvh2_leaf_prims, bvh2_prim};
     void *spare = b->spare;
     b->spare = NULL;

@@ -425,7 +425,9 @@ static void test_user_callbacks(isect_accel accel)
 }
 
 /* A random mixed scene: occlusion agrees with closest hit, the scan and the
- * default accelerator give the same bits. */
+ * default accelerator give the same bits.  Split: the triangles as eight
+ * geometries of five (the BVH's leaf ids are scene-wide primitive indices,
+ * which the collapse maps back to geometries). */
 typedef struct mixed {
     float tv[3 * 60];
     uint32_t ti[3 * 40];
@@ -433,19 +435,24 @@ typedef struct mixed {
     float bx[20][6];
 } mixed;
 
-static isect_scene *mixed_scene(const mixed *m, box_geom *bg, isect_accel accel, uint32_t ids[3])
+static isect_scene *mixed_scene(const mixed *m, box_geom *bg, isect_accel accel, bool split, uint32_t ids[3])
 {
     isect_scene *s;
     CHECK_OK(isect_scene_create(&s));
     box_init(bg, (const float(*)[6])m->bx, 20, BOX_HONEST);
     CHECK_OK(isect_scene_add_spheres(s, m->sp, 30, 0, 0, &ids[0]));
     ids[1] = add_boxes(s, bg, true);
-    CHECK_OK(isect_scene_add_triangles(s, m->tv, 60, 0, m->ti, 40, 0, &ids[2]));
+    if (split) {
+        for (int k = 0; k < 8; k++)
+            CHECK_OK(isect_scene_add_triangles(s, m->tv, 60, 0, m->ti + 15 * k, 5, 0, k == 0 ? &ids[2] : NULL));
+    } else {
+        CHECK_OK(isect_scene_add_triangles(s, m->tv, 60, 0, m->ti, 40, 0, &ids[2]));
+    }
     commit(s, accel);
     return s;
 }
 
-static void test_mixed_random(void)
+static void test_mixed_random(bool split)
 {
     static mixed m;
     tu_rng rng;
@@ -467,14 +474,15 @@ static void test_mixed_random(void)
         }
     uint32_t ids[3];
     static box_geom bg1, bg2;
-    isect_scene *scan = mixed_scene(&m, &bg1, ISECT_ACCEL_SCAN, ids);
+    isect_scene *scan = mixed_scene(&m, &bg1, ISECT_ACCEL_SCAN, split, ids);
     CHECK(ids[0] == 0 && ids[1] == 1 && ids[2] == 2);
-    isect_scene *bvh = mixed_scene(&m, &bg2, ISECT_ACCEL_BVH, ids);
+    isect_scene *bvh = mixed_scene(&m, &bg2, ISECT_ACCEL_BVH, split, ids);
+    const size_t geoms = split ? 10 : 3;
     isect_scene_stats st;
     CHECK_OK(isect_scene_get_stats(scan, &st));
-    CHECK(st.geometry_count == 3 && st.primitive_count == 90 && st.accel == ISECT_ACCEL_SCAN);
+    CHECK(st.geometry_count == geoms && st.primitive_count == 90 && st.accel == ISECT_ACCEL_SCAN);
     CHECK_OK(isect_scene_get_stats(bvh, &st));
-    CHECK(st.geometry_count == 3 && st.primitive_count == 90 && st.accel == ISECT_ACCEL_BVH);
+    CHECK(st.geometry_count == geoms && st.primitive_count == 90 && st.accel == ISECT_ACCEL_BVH);
     CHECK(st.node_count >= 1 && st.leaf_count >= 1 && st.accel_bytes > 0);
     long hits[3] = {0, 0, 0}, n = 20000, differ = 0;
     for (long i = 0; i < n; i++) {
@@ -499,9 +507,11 @@ static void test_mixed_random(void)
                         i, h1.geom_id, h1.prim_id, h1.t, h2.geom_id, h2.prim_id, h2.t);
         }
         if (hit) {
-            hits[h1.geom_id]++;
+            const int kind = h1.geom_id == ids[0] ? 0 : h1.geom_id == ids[1] ? 1 : 2;
+            CHECK(h1.geom_id < geoms);
+            hits[kind]++;
             CHECK(h1.t >= tmin && h1.t <= tmax && h1.inst_id == ISECT_INVALID_ID);
-            uint32_t count = h1.geom_id == 0 ? 30 : h1.geom_id == 1 ? 20 : 40;
+            uint32_t count = kind == 0 ? 30 : kind == 1 ? 20 : split ? 5 : 40;
             CHECK(h1.prim_id < count);
         } else {
             CHECK(h1.t == INFINITY && h1.prim_id == ISECT_INVALID_ID);
@@ -821,6 +831,29 @@ static void test_offset(isect_accel accel)
     CHECK_MSG(rehits == 0, "%ld of %ld offset rays hit the triangle they left", rehits, tried);
 }
 
+/* isect__prim_of_index against a walk over the geometries, from every hint
+ * (the collapse's leaf ids are scene-wide primitive indices). */
+static void test_prim_of_index(void)
+{
+    static const uint32_t sizes[] = {3, 1, 5, 2, 1};
+    const int ng = (int)(sizeof sizes / sizeof sizes[0]);
+    isect_scene *s;
+    CHECK_OK(isect_scene_create(&s));
+    static const float sp[4 * 5] = {0, 0, 0, 1, 3, 0, 0, 1, 6, 0, 0, 1, 9, 0, 0, 1, 12, 0, 0, 1};
+    for (int g = 0; g < ng; g++)
+        CHECK_OK(isect_scene_add_spheres(s, sp, sizes[g], 0, 0, NULL));
+    uint32_t x = 0;
+    for (int g = 0; g < ng; g++)
+        for (uint32_t p = 0; p < sizes[g]; p++, x++)
+            for (uint32_t h0 = 0; h0 <= (uint32_t)ng; h0++) {
+                uint32_t hint = h0, geom = 99, prim = 99;
+                isect__prim_of_index(s, x, &hint, &geom, &prim);
+                CHECK_MSG(geom == (uint32_t)g && prim == p && hint == (uint32_t)g,
+                          "index %u from hint %u: geometry %u prim %u, expected %d %u", x, h0, geom, prim, g, p);
+            }
+    isect_scene_release(s);
+}
+
 int main(void)
 {
     for (int a = 0; a < 2; a++) {
@@ -831,7 +864,9 @@ int main(void)
         test_empty(accels[a]);
         test_offset(accels[a]);
     }
-    test_mixed_random();
+    test_mixed_random(false);
+    test_mixed_random(true);
     test_hit_position();
+    test_prim_of_index();
     return tu_finish("test_scene");
 }
