@@ -149,9 +149,11 @@ ISECT_API void isect_scene_release(isect_scene *scene);
 enum {
     /* Copy the caller's buffers (the default): they may be freed on return. */
     ISECT_BUFFER_COPY = 0,
-    /* Reference the caller's buffers, which must stay alive and unchanged
-     * from the commit until the scene is released.  They are read at commit,
-     * so they may still be filled between the add call and the commit. */
+    /* Reference the caller's buffers, which must stay alive until the scene
+     * is released, and unchanged from a commit (or rebuild) until the next
+     * rebuild.  They are read at commit, so they may still be filled
+     * between the add call and the commit, and changed (moving vertices:
+     * animation) between rebuilds. */
     ISECT_BUFFER_SHARED = 1u << 0
 };
 
@@ -250,6 +252,21 @@ ISECT_API void isect_build_options_init(isect_build_options *options);
  * be committed again or released.
  */
 ISECT_API isect_status isect_scene_commit(isect_scene *scene, const isect_build_options *options);
+
+/*
+ * Build a committed scene's acceleration structure again, from what its
+ * geometries hold now: shared buffers are read again (a per-frame rebuild
+ * of moving vertices; the index buffers are checked again too), copied ones
+ * are the same.  The options may differ from the commit's.  No query may
+ * run on the scene meanwhile.  The rebuild reuses the previous structure's
+ * memory, and keeps the memory it frees for the next rebuild: a scene
+ * rebuilt once holds its build's working memory until it is released
+ * (on the benchmark meshes about 35-40 bytes a triangle more for
+ * ISECT_BUILD_DEFAULT, 120-160 for ISECT_BUILD_FAST), and its later
+ * rebuilds touch little fresh memory.  Invalid options are refused with the scene unchanged; any
+ * other failure leaves it uncommitted, as a failed commit does.
+ */
+ISECT_API isect_status isect_scene_rebuild(isect_scene *scene, const isect_build_options *options);
 
 typedef struct isect_scene_stats {
     size_t geometry_count;

@@ -19,22 +19,6 @@
 #include <float.h>
 #include <stdlib.h>
 
-/* A size from the environment variable name (decimal digits only, clamped
- * to SIZE_MAX): the builders' overrides for tests and benchmarks.  False
- * when it is unset or not such a number. */
-static inline bool isect__env_size(const char *name, size_t *out)
-{
-    const char *e = getenv(name);
-    if (!e || *e < '0' || *e > '9')
-        return false;
-    char *end;
-    unsigned long long v = strtoull(e, &end, 10);
-    if (*end != '\0')
-        return false;
-    *out = v > SIZE_MAX ? SIZE_MAX : (size_t)v;
-    return true;
-}
-
 /* SAH constants (termination and the reported cost): C_trav = 1 per
  * interior node, C_isect = 1 per primitive. */
 #define SAH_TRAV 1.0

@@ -10,6 +10,8 @@
 
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* ------------------------------------------------------------ errors */
@@ -290,8 +292,42 @@ struct isect_bvh;        /* binary BVH, owned by bvh*.c */
 struct isect_wide_bvh;   /* 8-wide BVH collapsed from it, owned by wide*.c */
 struct isect_wide_kernel;
 
+/* A size from the environment variable name (decimal digits only, clamped
+ * to SIZE_MAX): the builders' overrides for tests and benchmarks.  False
+ * when it is unset or not such a number. */
+static inline bool isect__env_size(const char *name, size_t *out)
+{
+    const char *e = getenv(name);
+    if (!e || *e < '0' || *e > '9')
+        return false;
+    char *end;
+    unsigned long long v = strtoull(e, &end, 10);
+    if (*end != '\0')
+        return false;
+    *out = v > SIZE_MAX ? SIZE_MAX : (size_t)v;
+    return true;
+}
+
+/* The large blocks of a scene's commits (reuse.c). */
+#define ISECT_REUSE_MIN ((size_t)1 << 20)
+#define ISECT_REUSE_SLOTS 32
+typedef struct isect_reuse_block {
+    void *p;
+    size_t bytes; /* as requested */
+} isect_reuse_block;
+typedef struct isect_reuse {
+    isect_allocator user;                       /* the caller's, while a commit runs */
+    isect_reuse_block owned[ISECT_REUSE_SLOTS]; /* large blocks in use, allocated by a commit */
+    unsigned owned_n;
+    isect_reuse_block spare[ISECT_REUSE_SLOTS]; /* large blocks freed, for the taking */
+    unsigned spare_n;
+    bool keep;  /* keep the spare blocks after this commit (a rebuild) */
+    size_t min; /* blocks of at least this many bytes are kept (ISECT_REUSE_MIN) */
+} isect_reuse;
+
 struct isect_scene {
-    isect_allocator alloc;
+    isect_allocator alloc; /* the caller's; during a commit reuse.c's, which forwards to it */
+    isect_reuse reuse;
     isect_geometry *geoms;
     uint32_t geom_count;
     size_t geom_capacity;
@@ -327,6 +363,14 @@ static inline void isect__prim_of_index(const isect_scene *s, uint32_t x, uint32
     *geom = g;
     *prim = x - s->geoms[g].prim_offset;
 }
+
+/* Around a commit: s->alloc becomes the reuse allocator (reuse.c), which
+ * keeps freed large blocks for later requests; at the end the caller's is
+ * back, and the kept blocks are freed unless keep (a rebuild, whose next
+ * rebuild takes them).  isect__reuse_free frees the kept blocks. */
+void isect__reuse_begin(isect_scene *s, bool keep);
+void isect__reuse_end(isect_scene *s);
+void isect__reuse_free(isect_scene *s);
 
 /* Append a zeroed geometry of `kind` with prim_count primitives to an
  * uncommitted scene (checks the scene, the limits, and grows the array);

@@ -87,6 +87,7 @@ void isect_scene_release(isect_scene *s)
     for (uint32_t i = 0; i < s->geom_count; i++)
         release_geometry(s, &s->geoms[i]);
     isect__free(&s->alloc, s->geoms);
+    isect__reuse_free(s); /* what the last rebuild kept for the next */
     isect_allocator a = s->alloc;
     isect__free(&a, s);
 }
@@ -214,13 +215,10 @@ static void bounds_range(void *ctx, size_t first, size_t last)
 
 static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned threads);
 
-isect_status isect_scene_commit(isect_scene *s, const isect_build_options *options)
+/* isect_scene_commit and isect_scene_rebuild on a scene in the right state */
+static isect_status commit_or_rebuild(isect_scene *s, const isect_build_options *options, const char *fn,
+                                      bool rebuild)
 {
-    static const char *fn = "isect_scene_commit";
-    if (!s)
-        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: NULL scene", fn);
-    if (s->committed)
-        return isect__fail(ISECT_ERROR_INVALID_OPERATION, "%s: the scene is already committed", fn);
     isect_build_options o;
     if (options)
         o = *options;
@@ -231,14 +229,48 @@ isect_status isect_scene_commit(isect_scene *s, const isect_build_options *optio
     if (o.quality != ISECT_BUILD_DEFAULT && o.quality != ISECT_BUILD_FAST && o.quality != ISECT_BUILD_HIGH)
         return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: unknown build quality %d", fn,
                            (int)o.quality);
+    /* the build's large blocks reused (reuse.c); a rebuild takes the
+     * previous structure's and keeps its own for the next */
+    isect__reuse_begin(s, rebuild);
+    if (rebuild) {
+        release_wide(s);
+        isect__bvh_release(s);
+        free_valid(s);
+        s->committed = false;
+    }
     /* the build's parallel-fors on one team of threads (parallel.c) */
     const unsigned threads = isect__resolve_threads(o.threads);
     isect_team *team = NULL;
-    if (o.accel == ISECT_ACCEL_BVH && !isect__team_begin(&s->alloc, threads, &team))
-        return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory for the build threads", fn);
-    const isect_status st = commit_build(s, o, threads);
-    isect__team_end(team);
+    isect_status st;
+    if (o.accel == ISECT_ACCEL_BVH && !isect__team_begin(&s->alloc, threads, &team)) {
+        st = isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory for the build threads", fn);
+    } else {
+        st = commit_build(s, o, threads);
+        isect__team_end(team);
+    }
+    isect__reuse_end(s);
     return st;
+}
+
+isect_status isect_scene_commit(isect_scene *s, const isect_build_options *options)
+{
+    static const char *fn = "isect_scene_commit";
+    if (!s)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: NULL scene", fn);
+    if (s->committed)
+        return isect__fail(ISECT_ERROR_INVALID_OPERATION,
+                           "%s: the scene is already committed (isect_scene_rebuild builds it again)", fn);
+    return commit_or_rebuild(s, options, fn, false);
+}
+
+isect_status isect_scene_rebuild(isect_scene *s, const isect_build_options *options)
+{
+    static const char *fn = "isect_scene_rebuild";
+    if (!s)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: NULL scene", fn);
+    if (!s->committed)
+        return isect__fail(ISECT_ERROR_INVALID_OPERATION, "%s: the scene is not committed (commit it first)", fn);
+    return commit_or_rebuild(s, options, fn, true);
 }
 
 /* isect_scene_commit on its checked options (threads: o.threads resolved) */
