@@ -27,3 +27,14 @@ set_target_properties(memops_probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_B
 # tree_hash: a hash of the committed wide tree per quality and thread count
 # (builder changes that must keep the trees are checked with it).
 isect_mesh_tool(tree_hash)
+# rebuild_times: per-frame rebuilds of a moving mesh (a new scene each frame
+# or isect_scene_rebuild), and Embree's rtcCommitScene after a buffer update
+# when Embree 3 is found.
+isect_mesh_tool(rebuild_times)
+find_path(EMBREE3_INCLUDE_DIR embree3/rtcore.h)
+find_library(EMBREE3_LIBRARY embree3)
+if(EMBREE3_INCLUDE_DIR AND EMBREE3_LIBRARY)
+  target_compile_definitions(rebuild_times PRIVATE ISECT_HAVE_EMBREE=1)
+  target_include_directories(rebuild_times PRIVATE ${EMBREE3_INCLUDE_DIR})
+  target_link_libraries(rebuild_times PRIVATE ${EMBREE3_LIBRARY})
+endif()
