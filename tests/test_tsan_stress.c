@@ -200,6 +200,14 @@ static void *builder_worker(void *p)
                                      NULL) != ISECT_ERROR_INVALID_OPERATION ||
                 strstr(isect_last_error(), "isect_scene_add_user") == NULL)
                 atomic_fetch_add(&errors, 1);
+            /* every other build rebuilt with other options (its blocks
+             * reused, reuse.c), then queried again */
+            if (it % 2 == 1) {
+                o.quality = (isect_build_quality)((it + 1) % 3);
+                o.threads = 1 + (unsigned)((it + 1) % 3);
+                if (isect_scene_rebuild(s, &o) != ISECT_OK || isect_intersect(s, rays, h, 64, 2) != ISECT_OK)
+                    atomic_fetch_add(&errors, 1);
+            }
         }
         isect_scene_release(s);
         atomic_fetch_add(&builds, 1);
