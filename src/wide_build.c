@@ -925,7 +925,8 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
     }
     isect__prefault(w->nodes, nodes * sizeof(isect_node8), threads);
     /* only the fresh part: the threads' shares of it are then equal */
-    isect__prefault((char *)w->blocks + fresh_from, blocks * sizeof(isect_block8) - fresh_from, threads);
+    if (blocks * sizeof(isect_block8) > fresh_from)
+        isect__prefault((char *)w->blocks + fresh_from, blocks * sizeof(isect_block8) - fresh_from, threads);
     w->node_count = nodes;
     w->block_count = blocks;
     /* the top (task roots left empty), then the tasks, then the links */
