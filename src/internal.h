@@ -388,8 +388,8 @@ bool isect__scan_occluded(const isect_scene *s, const isect_ray_prep *r);
 
 /* Build s->bvh over refs[0..count) (count may be 0), an isect__alloc block
  * of refs_bytes with room for refs_cap >= count references; ownership
- * passes to the builder, which frees it (or hands it to the collapse, see
- * isect__bvh_ref_bytes), on failure too.  Fills the BVH fields of s->stats (sah_cost,
+ * passes to the builder, which frees it (or hands it to the collapse as
+ * its leaf blocks' array, isect_bvh.spare), on failure too.  Fills the BVH fields of s->stats (sah_cost,
  * node/leaf counts, depth, max_leaf_primitives, accel_bytes); the caller
  * times it.  leaf_copies: make the 48-byte leaf copies the binary traversal
  * needs (otherwise the tree keeps the references, for the collapse into the

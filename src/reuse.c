@@ -6,10 +6,12 @@
  * freed, and hands it out again for a later request it fits (the smallest
  * that does, not more than about twice too big).  A page's first touch is
  * the kernel clearing it, and on this project's VMs often the host backing
- * it first: 0.65-4 GB/s, a third of a FAST build's time on Crytek Sponza
- * (BENCHMARKS.md, "Fifteenth session").  A commit reuses within itself; a
- * rebuild (isect_scene_rebuild) also takes the previous structure's blocks
- * and keeps its own freed blocks for the next rebuild.
+ * it first: 0.65-4 GB/s (alloc.c).  A FAST rebuild of Crytek Sponza,
+ * which touches almost none, took 0.5-0.9 of a new scene's time
+ * (bench/rebuild_times; BENCHMARKS.md, "Per-frame rebuilds").  A commit
+ * reuses within itself; a rebuild (isect_scene_rebuild) also takes the
+ * previous structure's blocks and keeps its own freed blocks for the next
+ * rebuild.
  *
  * Only the calling thread allocates during a commit (the build's workers
  * never do), so the state needs no lock.  ISECT_REUSE_MIN=N in the

@@ -111,6 +111,16 @@ static long compare_with_scan(const isect_scene *s, frame_scene *f, int n, tu_rn
     return differ;
 }
 
+/* A scene left uncommitted (by a failed rebuild) refuses queries. */
+static void check_uncommitted(const isect_scene *s)
+{
+    const isect_ray r = {{1, 1, 5}, 0, {0, 0, -1}, INFINITY};
+    isect_hit h;
+    bool occluded;
+    CHECK_STATUS(isect_intersect1(s, &r, &h), ISECT_ERROR_INVALID_OPERATION);
+    CHECK_STATUS(isect_occluded1(s, &r, &occluded), ISECT_ERROR_INVALID_OPERATION);
+}
+
 /* Frame after frame, each rebuild with other options. */
 static void test_frames(void)
 {
@@ -179,9 +189,7 @@ static void test_states(void)
     const uint32_t keep = f.idx[5];
     f.idx[5] = (uint32_t)f.nv;
     CHECK_STATUS(isect_scene_rebuild(s, NULL), ISECT_ERROR_OUT_OF_RANGE);
-    isect_ray r = {{1, 1, 5}, 0, {0, 0, -1}, INFINITY};
-    isect_hit h;
-    CHECK_STATUS(isect_intersect1(s, &r, &h), ISECT_ERROR_INVALID_OPERATION);
+    check_uncommitted(s);
     CHECK_STATUS(isect_scene_rebuild(s, NULL), ISECT_ERROR_INVALID_OPERATION);
     f.idx[5] = keep;
     CHECK_OK(isect_scene_commit(s, NULL));
@@ -246,9 +254,7 @@ static void test_rebuild_failures(void)
         }
         failed++;
         CHECK_MSG(st == ISECT_ERROR_OUT_OF_MEMORY, "allocation %ld: %s", k, isect_status_string(st));
-        isect_ray r = {{1, 1, 5}, 0, {0, 0, -1}, INFINITY};
-        isect_hit h;
-        CHECK_STATUS(isect_intersect1(s, &r, &h), ISECT_ERROR_INVALID_OPERATION);
+        check_uncommitted(s);
         CHECK_OK(isect_scene_commit(s, &o));
         CHECK(compare_with_scan(s, &f, n, &rng, 200) == 0);
         isect_scene_release(s);
