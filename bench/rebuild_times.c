@@ -16,8 +16,12 @@
  *                                            RTC_SCENE_FLAG_DYNAMIC), when
  *                                            built with Embree
  *
- * Prints the first build's time and the median of the FRAMES rebuilds that
- * follow it (each frame's motion outside the timing).
+ * Prints the first build's time, the median of the FRAMES rebuilds that
+ * follow it (each frame's motion outside the timing), and the resident
+ * memory the process holds beyond what it held before the first build, per
+ * triangle (/proc/self/statm): after the first build (first_bytes_per_tri)
+ * and after the last frame (kept_bytes_per_tri; for the new-scene modes
+ * after the last scene's release, so what the C library kept).
  */
 #include "isect.h"
 #include "mesh.h"
@@ -39,6 +43,19 @@ static double now_ms(void)
     return 1e3 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
 }
 
+/* resident bytes of the process (0 where /proc/self/statm cannot be read) */
+static double resident_bytes(void)
+{
+    FILE *f = fopen("/proc/self/statm", "r");
+    long size = 0, resident = 0;
+    if (!f)
+        return 0.0;
+    if (fscanf(f, "%ld %ld", &size, &resident) != 2)
+        resident = 0;
+    fclose(f);
+    return (double)resident * 4096.0;
+}
+
 static int cmp_double(const void *a, const void *b)
 {
     const double x = *(const double *)a, y = *(const double *)b;
@@ -53,8 +70,9 @@ static void move(float *v, size_t n)
 }
 
 static bool isect_frames(tool_mesh *m, bool rebuild, bool fast, unsigned threads, int frames, double *first,
-                         double *t)
+                         double *t, double *held, double *kept)
 {
+    const double before = resident_bytes();
     isect_build_options o;
     isect_build_options_init(&o);
     o.threads = threads;
@@ -85,18 +103,23 @@ static bool isect_frames(tool_mesh *m, bool rebuild, bool fast, unsigned threads
             s = NULL;
         }
         const double ms = now_ms() - t0;
-        if (k < 0)
+        if (k < 0) {
             *first = ms;
-        else
+            *held = resident_bytes() - before;
+        } else {
             t[k] = ms;
+        }
     }
+    *kept = resident_bytes() - before;
     isect_scene_release(s);
     return true;
 }
 
 #ifdef ISECT_HAVE_EMBREE
-static bool embree_frames(const tool_mesh *m, bool low, unsigned threads, int frames, double *first, double *t)
+static bool embree_frames(const tool_mesh *m, bool low, unsigned threads, int frames, double *first, double *t,
+                          double *held, double *kept)
 {
+    const double before = resident_bytes();
     char cfg[64];
     snprintf(cfg, sizeof cfg, "threads=%u", threads);
     RTCDevice d = rtcNewDevice(cfg);
@@ -127,6 +150,7 @@ static bool embree_frames(const tool_mesh *m, bool low, unsigned threads, int fr
     double t0 = now_ms();
     rtcCommitScene(s);
     *first = now_ms() - t0;
+    *held = resident_bytes() - before;
     for (int k = 0; k < frames; k++) {
         move(vb, m->vertex_count);
         t0 = now_ms();
@@ -135,6 +159,7 @@ static bool embree_frames(const tool_mesh *m, bool low, unsigned threads, int fr
         rtcCommitScene(s);
         t[k] = now_ms() - t0;
     }
+    *kept = resident_bytes() - before;
     rtcReleaseGeometry(g);
     rtcReleaseScene(s);
     rtcReleaseDevice(d);
@@ -161,15 +186,15 @@ int main(int argc, char **argv)
         return 1;
     }
     static double t[MAX_FRAMES];
-    double first = 0;
+    double first = 0, held = 0, kept = 0;
     bool ok;
     if (!strcmp(mode, "isect-new-default") || !strcmp(mode, "isect-new-fast") ||
         !strcmp(mode, "isect-rebuild-default") || !strcmp(mode, "isect-rebuild-fast")) {
         ok = isect_frames(&m, strstr(mode, "rebuild") != NULL, strstr(mode, "fast") != NULL, (unsigned)threads,
-                          frames, &first, t);
+                          frames, &first, t, &held, &kept);
     } else if (!strcmp(mode, "embree-medium") || !strcmp(mode, "embree-low")) {
 #ifdef ISECT_HAVE_EMBREE
-        ok = embree_frames(&m, !strcmp(mode, "embree-low"), (unsigned)threads, frames, &first, t);
+        ok = embree_frames(&m, !strcmp(mode, "embree-low"), (unsigned)threads, frames, &first, t, &held, &kept);
 #else
         fprintf(stderr, "rebuild_times: built without Embree\n");
         ok = false;
@@ -179,11 +204,14 @@ int main(int argc, char **argv)
         mesh_free(&m);
         return 2;
     }
+    const size_t triangles = m.triangle_count;
     mesh_free(&m);
     if (!ok)
         return 1;
     qsort(t, (size_t)frames, sizeof *t, cmp_double);
-    printf("rebuild_times mode=%s threads=%d frames=%d first_ms=%.2f rebuild_ms=%.2f\n", mode, threads, frames, first,
-           t[frames / 2]);
+    const double per = triangles ? 1.0 / (double)triangles : 0.0;
+    printf("rebuild_times mode=%s threads=%d frames=%d first_ms=%.2f rebuild_ms=%.2f first_bytes_per_tri=%.1f "
+           "kept_bytes_per_tri=%.1f\n",
+           mode, threads, frames, first, t[frames / 2], held * per, kept * per);
     return 0;
 }

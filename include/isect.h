@@ -261,10 +261,11 @@ ISECT_API isect_status isect_scene_commit(isect_scene *scene, const isect_build_
  * run on the scene meanwhile.  The rebuild reuses the previous structure's
  * memory, and keeps the memory it frees for the next rebuild: a scene
  * rebuilt once holds its build's working memory until it is released
- * (on the benchmark meshes about 35-40 bytes a triangle more for
- * ISECT_BUILD_DEFAULT, 120-160 for ISECT_BUILD_FAST), and its later
- * rebuilds touch little fresh memory.  Invalid options are refused with the scene unchanged; any
- * other failure leaves it uncommitted, as a failed commit does.
+ * (on the benchmark meshes about 35-45 bytes a triangle more for
+ * ISECT_BUILD_DEFAULT, 125-160 for ISECT_BUILD_FAST: bench/rebuild_times),
+ * and its later rebuilds touch little fresh memory.  Invalid options are
+ * refused with the scene unchanged; any other failure leaves it
+ * uncommitted, as a failed commit does.
  */
 ISECT_API isect_status isect_scene_rebuild(isect_scene *scene, const isect_build_options *options);
 
