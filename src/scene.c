@@ -213,7 +213,7 @@ static void bounds_range(void *ctx, size_t first, size_t last)
     }
 }
 
-static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned threads);
+static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned threads, const char *fn);
 
 /* isect_scene_commit and isect_scene_rebuild on a scene in the right state */
 static isect_status commit_or_rebuild(isect_scene *s, const isect_build_options *options, const char *fn,
@@ -245,7 +245,7 @@ static isect_status commit_or_rebuild(isect_scene *s, const isect_build_options 
     if (o.accel == ISECT_ACCEL_BVH && !isect__team_begin(&s->alloc, threads, &team)) {
         st = isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory for the build threads", fn);
     } else {
-        st = commit_build(s, o, threads);
+        st = commit_build(s, o, threads, fn);
         isect__team_end(team);
     }
     isect__reuse_end(s);
@@ -273,10 +273,10 @@ isect_status isect_scene_rebuild(isect_scene *s, const isect_build_options *opti
     return commit_or_rebuild(s, options, fn, true);
 }
 
-/* isect_scene_commit on its checked options (threads: o.threads resolved) */
-static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned threads)
+/* isect_scene_commit or isect_scene_rebuild (fn, for the messages) on its
+ * checked options (threads: o.threads resolved) */
+static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned threads, const char *fn)
 {
-    static const char *fn = "isect_scene_commit";
     const size_t refs_cap = o.accel == ISECT_ACCEL_BVH ? isect__bvh_ref_capacity(&o, s->prim_count) : s->prim_count;
     const bool binary = keep_binary_tree();
     size_t refs_bytes = 0;

@@ -189,6 +189,7 @@ static void test_states(void)
     const uint32_t keep = f.idx[5];
     f.idx[5] = (uint32_t)f.nv;
     CHECK_STATUS(isect_scene_rebuild(s, NULL), ISECT_ERROR_OUT_OF_RANGE);
+    CHECK(strstr(isect_last_error(), "isect_scene_rebuild") != NULL);
     check_uncommitted(s);
     CHECK_STATUS(isect_scene_rebuild(s, NULL), ISECT_ERROR_INVALID_OPERATION);
     f.idx[5] = keep;
