@@ -104,7 +104,7 @@ bool isect__grow_array(const isect_allocator *alloc, void **p, size_t *cap, size
 
 typedef struct prefault_job {
     volatile char *p;
-    size_t off, end, part; /* p[0, bytes) is [off, end) from p's huge page */
+    size_t off, end, part; /* p[0, bytes) is [off, end) from p's huge page; parts of part bytes */
 } prefault_job;
 
 static void prefault_range(void *ctx, size_t begin, size_t end)
@@ -126,10 +126,9 @@ void isect__prefault(void *p, size_t bytes, unsigned threads)
         return;
     const uintptr_t a = (uintptr_t)p, base = a & ~(uintptr_t)(HUGE_PAGE - 1);
     const size_t off = (size_t)(a - base), end = off + bytes;
-    size_t parts = (end + HUGE_PAGE - 1) / HUGE_PAGE; /* the huge pages it meets */
-    parts = parts < threads ? parts : threads;
-    /* one part of whole huge pages a thread */
-    const size_t part = ((end + parts - 1) / parts + HUGE_PAGE - 1) & ~(HUGE_PAGE - 1);
-    prefault_job j = {p, off, end, part};
-    isect__parallel_for((end + part - 1) / part, 1, threads, prefault_range, &j);
+    /* the huge pages it meets, one at a time to whichever thread is free:
+     * pages already faulted in (a block a commit reuses, reuse.c) pass
+     * quickly, and the fresh ones are shared out evenly */
+    prefault_job j = {p, off, end, HUGE_PAGE};
+    isect__parallel_for((end + HUGE_PAGE - 1) / HUGE_PAGE, 1, threads, prefault_range, &j);
 }

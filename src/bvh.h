@@ -68,14 +68,6 @@ struct isect_bvh {
                             * scene-wide primitive indices (geometry
                             * prim_offset + prim_id, isect__prim_of_index) */
     size_t prim_count;
-    /* With ids: the build's reference array, spare_bytes long, its pages
-     * already faulted in, kept for the collapse to reuse as its leaf blocks
-     * (isect__wide_from_bvh_stats takes it; NULL once taken or freed).  A
-     * fresh page's first touch is the kernel clearing it, 0.1-4 ms a 2 MiB
-     * page on this VM: BENCHMARKS.md, "Fifteenth session". */
-    void *spare;
-    size_t spare_bytes;
-    size_t spare_touched; /* its first bytes written, the references' */
     unsigned max_leaf;     /* the leaf size bound the tree was built with */
     unsigned depth;        /* levels (1 = the root is a leaf; 0 = empty) */
 };

@@ -129,7 +129,6 @@ void isect__bvh_release(isect_scene *s)
     isect__free(&s->alloc, bvh->nodes);
     isect__free(&s->alloc, bvh->prims);
     isect__free(&s->alloc, bvh->ids);
-    isect__free(&s->alloc, bvh->spare);
     isect__free(&s->alloc, bvh);
     s->bvh = NULL;
 }
@@ -143,8 +142,8 @@ uint32_t isect__bvh_node_pair(const isect_allocator *alloc, isect_bvh_node **nod
     return i;
 }
 
-isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t refs_bytes,
-                               size_t count, isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
+isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
+                               isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
                                unsigned threads)
 {
     uint32_t *ids = NULL;
@@ -152,8 +151,9 @@ isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim
         prims_job pj = {s, refs, prims};
         isect__parallel_for(count, 16384, threads, prims_range, &pj);
     } else {
-        /* the ids (4 bytes) instead of the references (32), which the
-         * collapse then overwrites with its leaf blocks (bvh->spare) */
+        /* the ids (4 bytes) instead of the references (32), whose array,
+         * its pages already faulted in, the collapse's leaf blocks then
+         * take (reuse.c; the scene allocates it big enough) */
         ids = isect__alloc_array(&s->alloc, count, sizeof *ids);
         if (!ids) {
             isect__free(&s->alloc, refs);
@@ -165,13 +165,7 @@ isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim
         ids_job ij = {s, refs, ids};
         isect__parallel_for(count, 65536, threads, ids_range, &ij);
     }
-    if (prims) {
-        isect__free(&s->alloc, refs);
-    } else {
-        bvh->spare = refs; /* for the collapse's leaf blocks */
-        bvh->spare_bytes = refs_bytes;
-        bvh->spare_touched = count * sizeof *refs;
-    }
+    isect__free(&s->alloc, refs);
     bvh->nodes = nodes;
     bvh->node_count = node_count;
     bvh->prims = prims;
@@ -213,7 +207,7 @@ size_t isect__bvh_ref_capacity(const isect_build_options *options, size_t prim_c
 }
 
 isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count, size_t refs_cap,
-                              size_t refs_bytes, const isect_build_options *options, bool leaf_copies)
+                              const isect_build_options *options, bool leaf_copies)
 {
     static const char *fn = "isect_scene_commit";
     const isect_allocator *alloc = &s->alloc;
@@ -243,11 +237,10 @@ isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count
         return ISECT_OK;
     }
     if (options->quality == ISECT_BUILD_FAST)
-        return isect__bvh_build_morton(s, bvh, refs, refs_bytes, count, isect__resolve_threads(options->threads),
-                                       leaf_copies);
+        return isect__bvh_build_morton(s, bvh, refs, count, isect__resolve_threads(options->threads), leaf_copies);
     const bool high = options->quality == ISECT_BUILD_HIGH;
     const size_t max_refs = max_refs_of(options, count);
     if (high && max_refs > count)
         return isect__bvh_build_sbvh(s, bvh, refs, count, max_refs, options, leaf_copies);
-    return isect__bvh_build_sah(s, bvh, refs, count, refs_cap, refs_bytes, max_refs, options, leaf_copies);
+    return isect__bvh_build_sah(s, bvh, refs, count, refs_cap, max_refs, options, leaf_copies);
 }

@@ -134,11 +134,10 @@ static inline void set_box(isect_bvh_node *node, const bbox *b)
  * from refs), or else only the references' (geometry, primitive) ids, in
  * leaf order, for the collapse into the wide tree (which copies the
  * corners itself; this saves 40 bytes a primitive).  Takes ownership of
- * refs (an allocation of refs_bytes: freed with leaf copies, else kept as
- * bvh->spare for the collapse), nodes, prims and bvh, and sets the scene's
- * tree statistics; on failure (out of memory for the ids) frees them all. */
-isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t refs_bytes,
-                               size_t count, isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
+ * refs (freed), nodes, prims and bvh, and sets the scene's tree
+ * statistics; on failure (out of memory for the ids) frees them all. */
+isect_status isect__bvh_finish(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs, size_t count,
+                               isect_bvh_node *nodes, size_t node_count, isect_bvh_prim *prims,
                                unsigned threads);
 
 /* isect__wide_from_bvh (wide.h) for a tree that isect__bvh_finish handed
@@ -159,10 +158,10 @@ uint32_t isect__bvh_node_pair(const isect_allocator *alloc, isect_bvh_node **nod
  * isect__bvh_finish). */
 /* Binned SAH (DEFAULT, and HIGH without spatial splits); max_refs > count
  * lets the top levels make spatial splits (bvh_spatial.c) up to max_refs
- * references in all (refs has room for refs_cap, in refs_bytes; the
- * builder reallocates it if they need more). */
+ * references in all (refs has room for refs_cap; the builder reallocates
+ * it if they need more). */
 isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
-                                  size_t count, size_t refs_cap, size_t refs_bytes, size_t max_refs,
+                                  size_t count, size_t refs_cap, size_t max_refs,
                                   const isect_build_options *options, bool leaf_copies);
 /* Spatial-split SAH (ISECT_BUILD_HIGH with a split budget >= 0): refs may
  * be duplicated up to max_refs references in total (>= count). */
@@ -205,6 +204,6 @@ int isect__cut_reference(const isect_scene *s, const isect_prim_ref *x, const is
                          bbox *cr);
 
 isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
-                                     size_t refs_bytes, size_t count, unsigned threads, bool leaf_copies);
+                                     size_t count, unsigned threads, bool leaf_copies);
 
 #endif /* ISECT_BVH_BUILD_H */

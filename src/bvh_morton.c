@@ -357,7 +357,7 @@ static int cmp_task_size(const void *pa, const void *pb)
 }
 
 isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
-                                     size_t refs_bytes, size_t count, unsigned threads, bool leaf_copies)
+                                     size_t count, unsigned threads, bool leaf_copies)
 {
     static const char *fn = "isect_scene_commit";
     const isect_allocator *alloc = &s->alloc;
@@ -474,5 +474,5 @@ isect_status isect__bvh_build_morton(isect_scene *s, struct isect_bvh *bvh, isec
     isect__free(alloc, c);
     isect__free(alloc, m.top);
     isect__free(alloc, m.tasks);
-    return isect__bvh_finish(s, bvh, refs, refs_bytes, count, nodes, pos, prims, threads);
+    return isect__bvh_finish(s, bvh, refs, count, nodes, pos, prims, threads);
 }

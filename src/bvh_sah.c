@@ -1390,7 +1390,7 @@ static size_t spatial_min_of(const isect_scene *s, size_t count, size_t max_refs
 }
 
 isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_prim_ref *refs,
-                                  size_t count, size_t refs_cap, size_t refs_bytes, size_t max_refs,
+                                  size_t count, size_t refs_cap, size_t max_refs,
                                   const isect_build_options *options, bool leaf_copies)
 {
     static const char *fn = "isect_scene_commit";
@@ -1640,8 +1640,5 @@ isect_status isect__bvh_build_sah(isect_scene *s, struct isect_bvh *bvh, isect_p
             nodes[tasks.v[i].slot] = tasks.v[i].root;
     }
     isect__free(alloc, tasks.v);
-    /* (the spatial splits may have moved the references to an array of
-     * their own, of smem.refs_cap) */
-    const size_t refs_bytes_now = smem.refs_cap == refs_cap ? refs_bytes : smem.refs_cap * sizeof *ctx.refs;
-    return isect__bvh_finish(s, bvh, ctx.refs, refs_bytes_now, used, nodes, end, prims, ctx.threads);
+    return isect__bvh_finish(s, bvh, ctx.refs, used, nodes, end, prims, ctx.threads);
 }

@@ -790,6 +790,5 @@ isect_status isect__bvh_build_sbvh(isect_scene *s, struct isect_bvh *bvh, isect_
         isect__free(alloc, bvh);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s: out of memory building the BVH", fn);
     }
-    return isect__bvh_finish(s, bvh, out, (refs_total ? refs_total : 1) * sizeof *out, refs_total, nodes,
-                             nodes_total, prims, threads);
+    return isect__bvh_finish(s, bvh, out, refs_total, nodes, nodes_total, prims, threads);
 }

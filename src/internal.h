@@ -387,15 +387,14 @@ bool isect__scan_occluded(const isect_scene *s, const isect_ray_prep *r);
 /* ------------------------------------------------------------- BVH */
 
 /* Build s->bvh over refs[0..count) (count may be 0), an isect__alloc block
- * of refs_bytes with room for refs_cap >= count references; ownership
- * passes to the builder, which frees it (or hands it to the collapse as
- * its leaf blocks' array, isect_bvh.spare), on failure too.  Fills the BVH fields of s->stats (sah_cost,
+ * with room for refs_cap >= count references; ownership passes to the
+ * builder, which frees it, on failure too.  Fills the BVH fields of s->stats (sah_cost,
  * node/leaf counts, depth, max_leaf_primitives, accel_bytes); the caller
  * times it.  leaf_copies: make the 48-byte leaf copies the binary traversal
  * needs (otherwise the tree keeps the references, for the collapse into the
  * wide tree). */
 isect_status isect__bvh_build(isect_scene *s, isect_prim_ref *refs, size_t count, size_t refs_cap,
-                              size_t refs_bytes, const isect_build_options *options, bool leaf_copies);
+                              const isect_build_options *options, bool leaf_copies);
 /* The refs_cap to allocate for prim_count primitives: room for the
  * references DEFAULT's spatial splits may add (pages never written are
  * never touched), prim_count otherwise. */

@@ -282,9 +282,10 @@ static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned
     size_t refs_bytes = 0;
     const bool refs_fit = isect__mul_size(refs_cap, sizeof(isect_prim_ref), &refs_bytes);
     if (refs_fit && o.accel == ISECT_ACCEL_BVH && !binary) {
-        /* room for the leaf blocks the collapse writes over the references
-         * (isect_bvh.spare: pages the build has touched are not touched
-         * fresh again); pages never written are never touched */
+        /* room for the collapse's leaf blocks, which take this array once
+         * the references are freed (reuse.c): pages the build has touched
+         * are not touched fresh again; pages never written are never
+         * touched */
         size_t blocks_bytes;
         if (isect__mul_size(s->prim_count, ISECT_WIDE_BLOCK_BYTES_HINT, &blocks_bytes) && blocks_bytes > refs_bytes)
             refs_bytes = blocks_bytes;
@@ -365,7 +366,7 @@ static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned
     s->options = o;
     if (o.accel == ISECT_ACCEL_BVH) {
         double t0 = now_seconds();
-        isect_status bs = isect__bvh_build(s, refs, n, refs_cap, refs_bytes, &o, binary);
+        isect_status bs = isect__bvh_build(s, refs, n, refs_cap, &o, binary);
         if (bs == ISECT_OK && !binary) {
             bs = build_wide(s);
             if (bs != ISECT_OK)

@@ -144,8 +144,8 @@ const isect_wide_kernel *const *isect__wide_kernels_available(void);
 
 /* About the bytes of leaf blocks the collapse writes a primitive: 44 a
  * lane, 1.09-1.11 lanes a reference on the benchmark scenes (48-49 bytes),
- * and some room; the scene allocates its reference array this big, for the
- * blocks to reuse (isect_bvh.spare). */
+ * and some room; the scene allocates its reference array this big, so that
+ * the blocks can take it once the references are freed (reuse.c). */
 #define ISECT_WIDE_BLOCK_BYTES_HINT ((size_t)52)
 
 /* See isect_wide_bvh.leaf_sz_limit. */

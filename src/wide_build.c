@@ -799,12 +799,8 @@ static void free_plan(collapse *c)
 
 /* The collapse of the binary tree seen through v, or of bvh_build.c's tree
  * b (read directly; v then describes the same tree). */
-/* spare: NULL, or an allocation of spare_bytes, its first spare_touched
- * already written, that the blocks may take (then *spare becomes NULL;
- * otherwise the caller still owns it) */
 static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, const struct isect_bvh *b,
-                               isect_wide_bvh *w, isect_scene_stats *stats, void **spare, size_t spare_bytes,
-                               size_t spare_touched)
+                               isect_wide_bvh *w, isect_scene_stats *stats)
 {
     memset(w, 0, sizeof *w);
     w->root = ISECT_CHILD_EMPTY;
@@ -904,29 +900,17 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
         blocks += c.tasks[i].blocks;
     }
     w->nodes = isect__alloc_array(al, nodes ? nodes : 1, sizeof(isect_node8));
-    /* the blocks in the spare when they fit: its pages, the build's
-     * references, are already faulted in (every block is written whole
-     * by its leaf, clear_block) */
-    size_t block_bytes, fresh_from = 0;
-    if (*spare && isect__mul_size(blocks ? blocks : 1, sizeof(isect_block8), &block_bytes) &&
-        block_bytes <= spare_bytes) {
-        w->blocks = *spare;
-        *spare = NULL;
-        fresh_from = spare_touched < block_bytes ? spare_touched : block_bytes;
-    } else {
-        isect__free(al, *spare);
-        *spare = NULL;
-        w->blocks = isect__alloc_array(al, blocks ? blocks : 1, sizeof(isect_block8));
-    }
+    /* (in a commit, the blocks take the freed reference array when it
+     * fits, reuse.c: its pages are already faulted in, and every block is
+     * written whole by its leaf, clear_block) */
+    w->blocks = isect__alloc_array(al, blocks ? blocks : 1, sizeof(isect_block8));
     if (!w->nodes || !w->blocks) {
         free_plan(&c);
         isect__wide_release(s, w);
         return isect__fail(ISECT_ERROR_OUT_OF_MEMORY, "%s", oom);
     }
     isect__prefault(w->nodes, nodes * sizeof(isect_node8), threads);
-    /* only the fresh part: the threads' shares of it are then equal */
-    if (blocks * sizeof(isect_block8) > fresh_from)
-        isect__prefault((char *)w->blocks + fresh_from, blocks * sizeof(isect_block8) - fresh_from, threads);
+    isect__prefault(w->blocks, blocks * sizeof(isect_block8), threads);
     w->node_count = nodes;
     w->block_count = blocks;
     /* the top (task roots left empty), then the tasks, then the links */
@@ -977,8 +961,7 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
 
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w)
 {
-    void *spare = NULL;
-    return wide_build(s, v, NULL, w, NULL, &spare, 0, 0);
+    return wide_build(s, v, NULL, w, NULL);
 }
 
 void isect__wide_release(const isect_scene *s, isect_wide_bvh *w)
@@ -1043,8 +1026,7 @@ isect_status isect__wide_from_bvh(const isect_scene *s, const struct isect_bvh *
     const bvh2_ctx x = {b, s};
     isect_bvh2_view v = {&x, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
                          bvh2_leaf_prims, bvh2_prim};
-    void *spare = NULL;
-    return wide_build(s, &v, b, w, NULL, &spare, 0, 0);
+    return wide_build(s, &v, b, w, NULL);
 }
 
 isect_status isect__wide_from_bvh_stats(const isect_scene *s, struct isect_bvh *b, isect_wide_bvh *w,
@@ -1053,10 +1035,7 @@ isect_status isect__wide_from_bvh_stats(const isect_scene *s, struct isect_bvh *
     const bvh2_ctx x = {b, s};
     isect_bvh2_view v = {&x, b->node_count, 0, bvh2_is_leaf, bvh2_children, bvh2_bounds,
                          bvh2_leaf_prims, bvh2_prim};
-    void *spare = b->spare;
-    b->spare = NULL;
-    isect_status r = wide_build(s, &v, b, w, st, &spare, b->spare_bytes, b->spare_touched);
-    isect__free(&s->alloc, spare); /* when the blocks did not take it */
+    isect_status r = wide_build(s, &v, b, w, st);
     b->depth = (unsigned)st->max_depth;
     return r;
 }
