@@ -9,12 +9,16 @@
  *                                            buffers, commit, release)
  *   isect-rebuild-default, isect-rebuild-fast one scene, isect_scene_rebuild
  *                                            each frame
- *   embree-medium, embree-low                one Embree 3 scene,
+ *   isect-refit-default, isect-refit-fast    one scene, isect_scene_refit
+ *                                            each frame
+ *   embree-medium, embree-low, embree-refit  one Embree 3 scene,
  *                                            rtcUpdateGeometryBuffer and
  *                                            rtcCommitScene each frame
  *                                            (MEDIUM; LOW with
- *                                            RTC_SCENE_FLAG_DYNAMIC), when
- *                                            built with Embree
+ *                                            RTC_SCENE_FLAG_DYNAMIC; and
+ *                                            that with the geometry's
+ *                                            quality REFIT), when built
+ *                                            with Embree
  *
  * Prints the first build's time, the median of the FRAMES rebuilds that
  * follow it (each frame's motion outside the timing), and the resident
@@ -69,8 +73,8 @@ static void move(float *v, size_t n)
         v[3 * i + 1] += 1e-4f;
 }
 
-static bool isect_frames(tool_mesh *m, bool rebuild, bool fast, unsigned threads, int frames, double *first,
-                         double *t, double *held, double *kept)
+static bool isect_frames(tool_mesh *m, bool rebuild, bool refit, bool fast, unsigned threads, int frames,
+                         double *first, double *t, double *held, double *kept)
 {
     const double before = resident_bytes();
     isect_build_options o;
@@ -83,7 +87,9 @@ static bool isect_frames(tool_mesh *m, bool rebuild, bool fast, unsigned threads
             move(m->vertices, m->vertex_count);
         const double t0 = now_ms();
         isect_status st;
-        if (rebuild && s) {
+        if (refit && s) {
+            st = isect_scene_refit(s);
+        } else if (rebuild && s) {
             st = isect_scene_rebuild(s, &o);
         } else {
             st = isect_scene_create(&s);
@@ -98,7 +104,7 @@ static bool isect_frames(tool_mesh *m, bool rebuild, bool fast, unsigned threads
             isect_scene_release(s);
             return false;
         }
-        if (!rebuild) {
+        if (!rebuild && !refit) {
             isect_scene_release(s);
             s = NULL;
         }
@@ -116,7 +122,7 @@ static bool isect_frames(tool_mesh *m, bool rebuild, bool fast, unsigned threads
 }
 
 #ifdef ISECT_HAVE_EMBREE
-static bool embree_frames(const tool_mesh *m, bool low, unsigned threads, int frames, double *first, double *t,
+static bool embree_frames(const tool_mesh *m, bool low, bool refit, unsigned threads, int frames, double *first, double *t,
                           double *held, double *kept)
 {
     const double before = resident_bytes();
@@ -131,7 +137,7 @@ static bool embree_frames(const tool_mesh *m, bool low, unsigned threads, int fr
     rtcSetSceneFlags(s, low ? RTC_SCENE_FLAG_DYNAMIC : RTC_SCENE_FLAG_NONE);
     rtcSetSceneBuildQuality(s, low ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_MEDIUM);
     RTCGeometry g = rtcNewGeometry(d, RTC_GEOMETRY_TYPE_TRIANGLE);
-    rtcSetGeometryBuildQuality(g, low ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_MEDIUM);
+    rtcSetGeometryBuildQuality(g, refit ? RTC_BUILD_QUALITY_REFIT : low ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_MEDIUM);
     float *vb = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),
                                         m->vertex_count);
     uint32_t *ib = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
@@ -189,12 +195,14 @@ int main(int argc, char **argv)
     double first = 0, held = 0, kept = 0;
     bool ok;
     if (!strcmp(mode, "isect-new-default") || !strcmp(mode, "isect-new-fast") ||
-        !strcmp(mode, "isect-rebuild-default") || !strcmp(mode, "isect-rebuild-fast")) {
-        ok = isect_frames(&m, strstr(mode, "rebuild") != NULL, strstr(mode, "fast") != NULL, (unsigned)threads,
-                          frames, &first, t, &held, &kept);
-    } else if (!strcmp(mode, "embree-medium") || !strcmp(mode, "embree-low")) {
+        !strcmp(mode, "isect-rebuild-default") || !strcmp(mode, "isect-rebuild-fast") ||
+        !strcmp(mode, "isect-refit-default") || !strcmp(mode, "isect-refit-fast")) {
+        ok = isect_frames(&m, strstr(mode, "rebuild") != NULL, strstr(mode, "refit") != NULL,
+                          strstr(mode, "fast") != NULL, (unsigned)threads, frames, &first, t, &held, &kept);
+    } else if (!strcmp(mode, "embree-medium") || !strcmp(mode, "embree-low") || !strcmp(mode, "embree-refit")) {
 #ifdef ISECT_HAVE_EMBREE
-        ok = embree_frames(&m, !strcmp(mode, "embree-low"), (unsigned)threads, frames, &first, t, &held, &kept);
+        ok = embree_frames(&m, strcmp(mode, "embree-medium") != 0, !strcmp(mode, "embree-refit"), (unsigned)threads,
+                           frames, &first, t, &held, &kept);
 #else
         fprintf(stderr, "rebuild_times: built without Embree\n");
         ok = false;

@@ -269,6 +269,26 @@ ISECT_API isect_status isect_scene_commit(isect_scene *scene, const isect_build_
  */
 ISECT_API isect_status isect_scene_rebuild(isect_scene *scene, const isect_build_options *options);
 
+/*
+ * Refit a committed scene's BVH to what its geometries hold now, keeping the
+ * tree's structure: the leaves' triangle copies are written again and every
+ * box is recomputed bottom up (Embree's RTC_BUILD_QUALITY_REFIT).  For
+ * deforming meshes whose vertices move in their shared buffers: much
+ * faster than a rebuild, allocates nothing, and the answers stay exactly
+ * the scan's whatever the motion.  But the tree was grouped for the
+ * positions it was built at, so queries slow down as the geometry moves
+ * away from them: rebuild now and then (every few frames, or when the
+ * motion is large).  Where a refit cannot keep the tree it rebuilds the
+ * scene with its last options instead: when a primitive has become valid
+ * or invalid (a triangle collapsed to a line, a NaN vertex), on the scan,
+ * and with ISECT_KERNEL=binary.  Uses the last commit's thread count; no
+ * query may run on the scene meanwhile.  A bad shared index leaves the
+ * scene uncommitted, as a failed rebuild does.  The statistics keep
+ * describing the tree as it was built, except the bounds and
+ * build_seconds (the refit's time).
+ */
+ISECT_API isect_status isect_scene_refit(isect_scene *scene);
+
 typedef struct isect_scene_stats {
     size_t geometry_count;
     size_t primitive_count;         /* every primitive added */

@@ -158,6 +158,18 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
 bool isect__sphere_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
 bool isect__user_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
 bool isect__prim_bounds(const isect_geometry *g, uint32_t prim, float lo[3], float hi[3]);
+/* A valid triangle's exact box widened to the box the BVH holds it in (8
+ * ulps of its largest coordinate, triangles.c explains why). */
+void isect__pad_triangle_box(float lo[3], float hi[3]);
+/* What a refit gathers over triangles (isect__triangle_refit): their exact
+ * box, their padded boxes' union, their largest |coordinate| (lane 3 of the
+ * boxes is scratch). */
+typedef struct isect_refit_acc {
+    float lo[4], hi[4];
+    float plo[4], phi[4];
+    float max_abs;
+} isect_refit_acc;
+bool isect__triangle_refit(const isect_geometry *g, uint32_t prim, float c[3][3], isect_refit_acc *acc);
 
 /* ------------------------------------------------------- prepared rays */
 

@@ -273,6 +273,34 @@ isect_status isect_scene_rebuild(isect_scene *s, const isect_build_options *opti
     return commit_or_rebuild(s, options, fn, true);
 }
 
+isect_status isect_scene_refit(isect_scene *s)
+{
+    static const char *fn = "isect_scene_refit";
+    if (!s)
+        return isect__fail(ISECT_ERROR_INVALID_ARGUMENT, "%s: NULL scene", fn);
+    if (!s->committed)
+        return isect__fail(ISECT_ERROR_INVALID_OPERATION, "%s: the scene is not committed (commit it first)", fn);
+    /* the scan and the binary tree kept for comparisons (ISECT_KERNEL=binary)
+     * are built again */
+    if (!s->wide)
+        return commit_or_rebuild(s, &s->options, fn, true);
+    const double t0 = now_seconds();
+    unsigned threads = isect__resolve_threads(s->options.threads);
+    isect_team *team = NULL;
+    if (!isect__team_begin(&s->alloc, threads, &team))
+        threads = 1; /* nothing is allocated but the team: refit on the caller's thread */
+    bool changed;
+    isect__wide_refit(s, threads, &changed);
+    isect__team_end(team);
+    /* a primitive became valid or invalid, or a shared index is out of
+     * range: built again (the rebuild reports the index and leaves the
+     * scene uncommitted) */
+    if (changed)
+        return commit_or_rebuild(s, &s->options, fn, true);
+    s->stats.build_seconds = now_seconds() - t0;
+    return ISECT_OK;
+}
+
 /* isect_scene_commit or isect_scene_rebuild (fn, for the messages) on its
  * checked options (threads: o.threads resolved) */
 static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned threads, const char *fn)

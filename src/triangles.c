@@ -177,19 +177,19 @@ bool isect__triangle_bounds(const isect_geometry *g, uint32_t prim, float lo[3],
  * t = -1e-38 culled the box holding the one at t = -0.65).  The builders
  * take infinite boxes as they take infinite user boxes.
  */
-#if !defined(__SSE2__) /* the SSE2 triangle_ref below pads three axes at a time */
-static inline void pad_triangle_ref(isect_prim_ref *r)
+/* (the SSE2 triangle_ref below pads three axes at a time, the same float
+ * operations) */
+void isect__pad_triangle_box(float lo[3], float hi[3])
 {
     float m = 0.0f;
     for (int k = 0; k < 3; k++)
-        m = isect__maxf(m, isect__maxf(fabsf(r->lo[k]), fabsf(r->hi[k])));
+        m = isect__maxf(m, isect__maxf(fabsf(lo[k]), fabsf(hi[k])));
     const float pad = m * 0x1p-21f;
     for (int k = 0; k < 3; k++) {
-        r->lo[k] = r->lo[k] - pad;
-        r->hi[k] = r->hi[k] + pad;
+        lo[k] = lo[k] - pad;
+        hi[k] = hi[k] + pad;
     }
 }
-#endif
 
 /* Checks triangle i's indices (check: a shared index buffer, read for the
  * first time); false, with *bad set to the first bad index position if it
@@ -258,7 +258,7 @@ static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, ise
     __m128 l = _mm_min_ps(a, _mm_min_ps(b, c)), h = _mm_max_ps(a, _mm_max_ps(b, c));
     acc->lo = _mm_min_ps(acc->lo, l);
     acc->hi = _mm_max_ps(acc->hi, h);
-    if (pad) { /* pad_triangle_ref */
+    if (pad) { /* isect__pad_triangle_box */
         const __m128 sign = _mm_set1_ps(-0.0f);
         __m128 m = _mm_max_ps(_mm_andnot_ps(sign, l), _mm_andnot_ps(sign, h)); /* lane 3: 0 */
         m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));
@@ -302,10 +302,60 @@ static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, ise
         acc->hi[k] = isect__maxf(acc->hi[k], r->hi[k]);
     }
     if (pad)
-        pad_triangle_ref(r);
+        isect__pad_triangle_box(r->lo, r->hi);
     return true;
 }
 #endif
+
+/* A refit's view of triangle prim (refit.c): its validity by the tests of
+ * the bounds pass above, and when valid its corners into c, its exact box
+ * and its padded box merged into acc, and its largest |coordinate| into
+ * acc->max_abs; the same float operations as triangle_ref. */
+bool isect__triangle_refit(const isect_geometry *g, uint32_t prim, float c[3][3], isect_refit_acc *acc)
+{
+#if defined(__SSE2__)
+    const uint32_t *ix = isect__triangle(g, prim);
+    const float *p0 = isect__vertex(g, ix[0]), *p1 = isect__vertex(g, ix[1]), *p2 = isect__vertex(g, ix[2]);
+    const __m128 a = load_corner(p0), b = load_corner(p1), d = load_corner(p2);
+    const __m128 z = _mm_add_ps(_mm_add_ps(_mm_sub_ps(a, a), _mm_sub_ps(b, b)), _mm_sub_ps(d, d));
+    if (_mm_movemask_ps(_mm_cmpeq_ps(z, _mm_setzero_ps())) != 0xF || same_corner(a, b) || same_corner(b, d) ||
+        same_corner(d, a) || zero_area(p0, p1, p2))
+        return false;
+    memcpy(c[0], p0, 3 * sizeof(float));
+    memcpy(c[1], p1, 3 * sizeof(float));
+    memcpy(c[2], p2, 3 * sizeof(float));
+    __m128 l = _mm_min_ps(a, _mm_min_ps(b, d)), h = _mm_max_ps(a, _mm_max_ps(b, d));
+    _mm_storeu_ps(acc->lo, _mm_min_ps(_mm_loadu_ps(acc->lo), l));
+    _mm_storeu_ps(acc->hi, _mm_max_ps(_mm_loadu_ps(acc->hi), h));
+    const __m128 sign = _mm_set1_ps(-0.0f);
+    __m128 m = _mm_max_ps(_mm_andnot_ps(sign, l), _mm_andnot_ps(sign, h)); /* lane 3: 0 */
+    m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));
+    m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
+    _mm_store_ss(&acc->max_abs, _mm_max_ss(_mm_load_ss(&acc->max_abs), m));
+    const __m128 e = _mm_mul_ps(m, _mm_set1_ps(0x1p-21f));
+    _mm_storeu_ps(acc->plo, _mm_min_ps(_mm_loadu_ps(acc->plo), _mm_sub_ps(l, e)));
+    _mm_storeu_ps(acc->phi, _mm_max_ps(_mm_loadu_ps(acc->phi), _mm_add_ps(h, e)));
+    return true;
+#else
+    float lo[3], hi[3];
+    if (!isect__triangle_bounds(g, prim, lo, hi))
+        return false;
+    const uint32_t *ix = isect__triangle(g, prim);
+    for (int k = 0; k < 3; k++)
+        memcpy(c[k], isect__vertex(g, ix[k]), 3 * sizeof(float));
+    for (int k = 0; k < 3; k++) {
+        acc->lo[k] = isect__minf(acc->lo[k], lo[k]);
+        acc->hi[k] = isect__maxf(acc->hi[k], hi[k]);
+        acc->max_abs = isect__maxf(acc->max_abs, isect__maxf(fabsf(lo[k]), fabsf(hi[k])));
+    }
+    isect__pad_triangle_box(lo, hi);
+    for (int k = 0; k < 3; k++) {
+        acc->plo[k] = isect__minf(acc->plo[k], lo[k]);
+        acc->phi[k] = isect__maxf(acc->phi[k], hi[k]);
+    }
+    return true;
+#endif
+}
 
 size_t isect__triangle_refs(const isect_geometry *g, size_t begin, size_t end, bool check, bool pad,
                             isect_prim_ref *refs, float lo[3], float hi[3], size_t *bad)

@@ -92,6 +92,15 @@ typedef struct isect_bvh2_view {
  * scene's allocator).  On failure *w is empty and the status says why. */
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w);
 void isect__wide_release(const isect_scene *s, isect_wide_bvh *w);
+/* max_abs from the root box and leaf_sz_limit from tri_max_abs, which the
+ * caller has set (the collapse, and the refit). */
+void isect__wide_set_limits(isect_wide_bvh *w);
+/* Refit (refit.c): the tree's corner copies and boxes from the geometries'
+ * current data, the structure kept.  *changed: some primitive became valid
+ * or invalid (the tree cannot say so: the caller rebuilds instead; the
+ * copies are then partly written).  The scene's bounds statistics are
+ * updated on success. */
+void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed);
 /* Check the wide tree of a committed scene (the counterpart of
  * isect__bvh_validate): every block lane either empty (no id, NaN corners)
  * or in exactly one leaf's lane run, every valid primitive referenced once

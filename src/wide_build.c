@@ -936,17 +936,8 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
         c.tri_max_abs = t->tri_max_abs > c.tri_max_abs ? t->tri_max_abs : c.tri_max_abs;
     }
     w->tri_max_abs = c.tri_max_abs;
-    {
-        /* the bound of wide_simd.inc's leaf_test_may_overflow for every ray
-         * whose origin is within ISECT_LEAF_SAFE_ORIGIN: 48 |Sz| M^3 <=
-         * FLT_MAX / 2 with M <= 1.5e12 */
-        const double m = (double)c.tri_max_abs + (double)ISECT_LEAF_SAFE_ORIGIN;
-        w->leaf_sz_limit = m <= 1.5e12 ? (float)fmin(0.5 * FLT_MAX / (48.0 * m * m * m), FLT_MAX) : 0.0f;
-    }
     bin_bounds(&c, v->root, w->root_lo, w->root_hi);
-    w->max_abs = 0.0f;
-    for (int i = 0; i < 3; i++)
-        w->max_abs = isect__maxf(w->max_abs, isect__maxf(fabsf(w->root_lo[i]), fabsf(w->root_hi[i])));
+    isect__wide_set_limits(w);
     free_plan(&c);
     if (c.too_deep || c.too_big_leaf) {
         isect__wide_release(s, w);
@@ -957,6 +948,20 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
     }
     w->max_depth = (size_t)c.max_depth;
     return ISECT_OK;
+}
+
+void isect__wide_set_limits(isect_wide_bvh *w)
+{
+    {
+        /* the bound of wide_simd.inc's leaf_test_may_overflow for every ray
+         * whose origin is within ISECT_LEAF_SAFE_ORIGIN: 48 |Sz| M^3 <=
+         * FLT_MAX / 2 with M <= 1.5e12 */
+        const double m = (double)w->tri_max_abs + (double)ISECT_LEAF_SAFE_ORIGIN;
+        w->leaf_sz_limit = m <= 1.5e12 ? (float)fmin(0.5 * FLT_MAX / (48.0 * m * m * m), FLT_MAX) : 0.0f;
+    }
+    w->max_abs = 0.0f;
+    for (int i = 0; i < 3; i++)
+        w->max_abs = isect__maxf(w->max_abs, isect__maxf(fabsf(w->root_lo[i]), fabsf(w->root_hi[i])));
 }
 
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w)

@@ -208,6 +208,9 @@ static void *builder_worker(void *p)
                 if (isect_scene_rebuild(s, &o) != ISECT_OK || isect_intersect(s, rays, h, 64, 2) != ISECT_OK)
                     atomic_fetch_add(&errors, 1);
             }
+            /* and every fourth refitted (its phases on o.threads) */
+            if (it % 4 == 1 && (isect_scene_refit(s) != ISECT_OK || isect_intersect(s, rays, h, 64, 2) != ISECT_OK))
+                atomic_fetch_add(&errors, 1);
         }
         isect_scene_release(s);
         atomic_fetch_add(&builds, 1);

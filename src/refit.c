@@ -1,0 +1,503 @@
+/*
+ * refit.c — isect__wide_refit: a committed scene's 8-wide tree made to
+ * bound its geometries' current data without building it again (the
+ * refitting of Embree's RTC_BUILD_QUALITY_REFIT, or the per-frame BVH
+ * refits of Wald, Boulos and Shirley 2007, "Ray tracing deformable scenes
+ * using dynamic bounding volume hierarchies").  The nodes, their order and
+ * the leaves' lanes stay; every triangle lane's corner copies are written
+ * from the current vertices, and every box is recomputed bottom up:
+ *
+ *   1. the blocks (parallel): each triangle lane's indices and validity
+ *      checked (the commit's tests) and its corners copied from the
+ *      vertices; the scene's exact bounds and largest coordinate;
+ *   2. the primitives the tree does not hold (invalid at the commit): still
+ *      invalid?  A primitive that became valid or invalid cannot be put in
+ *      or taken out of a kept tree, so the caller rebuilds (as it does for
+ *      a shared index out of range, which the rebuild reports);
+ *   3. the nodes' leaf children (parallel): the union of the leaf's
+ *      triangles' padded boxes (the boxes a build starts from, triangles.c),
+ *      from the corners phase 1 wrote, and of its spheres' and user
+ *      primitives' bounds;
+ *   4. the nodes' inner children, from the last node to the first: the
+ *      collapse numbers a node before its children (wide_build.c, emit), so
+ *      a child's boxes are final when its parent reads them.
+ *
+ * Phases 1 and 3 are separate because blocks are shared between leaves: a
+ * block at a time, all eight lanes are in use (a leaf at a time, 1.8 of
+ * four on Crytek Sponza), and no two threads write one block.
+ *
+ * The answers stay exactly the scan's (docs/architecture.md, "Why the BVH
+ * answers exactly what the scan answers"): every leaf box holds the padded
+ * box of each of its triangles whole (a spatial split's clipped reference
+ * becomes the whole triangle again, a larger box), every child box is the
+ * union of its children's, and the per-scene constants the kernels'
+ * margins use (max_abs, leaf_sz_limit) are computed again.  What degrades
+ * is the tree's quality: boxes grow with the motion, and the tree's
+ * grouping, made for the old positions, may no longer fit.
+ */
+#include "internal.h"
+#include "wide.h"
+
+#include <math.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+/* chunks of blocks or nodes for the parallel phases */
+#define REFIT_CHUNKS 64
+
+typedef struct refit_job {
+    isect_scene *s;
+    isect_wide_bvh *w;
+    bool all_triangles; /* no geometry of another kind: a lane in use is a triangle */
+    size_t chunk;
+    /* per chunk: exact bounds of its valid primitives, largest triangle
+     * coordinate, and whether a primitive's validity changed */
+    float lo[REFIT_CHUNKS][3], hi[REFIT_CHUNKS][3];
+    float tri_max_abs[REFIT_CHUNKS];
+    bool changed[REFIT_CHUNKS];
+} refit_job;
+
+static void merge_box(float lo[3], float hi[3], const float plo[3], const float phi[3])
+{
+    for (int k = 0; k < 3; k++) {
+        lo[k] = isect__minf(lo[k], plo[k]);
+        hi[k] = isect__maxf(hi[k], phi[k]);
+    }
+}
+
+static void empty_box(float lo[3], float hi[3])
+{
+    for (int k = 0; k < 3; k++) {
+        lo[k] = INFINITY;
+        hi[k] = -INFINITY;
+    }
+}
+
+static size_t chunk_count(size_t count, size_t *chunk)
+{
+    *chunk = count / REFIT_CHUNKS + 1;
+    if (*chunk < 16)
+        *chunk = 16;
+    return (count + *chunk - 1) / *chunk;
+}
+
+static bool is_triangle_lane(const isect_scene *s, const isect_block8 *b, int l)
+{
+    return b->geom_id[l] != ISECT_INVALID_ID && s->geoms[b->geom_id[l]].kind == ISECT_GEOM_TRIANGLES;
+}
+
+#if defined(__SSE2__)
+/*
+ * Four lanes at a time (half a block), the same float operations per lane
+ * as isect__triangle_refit and triangle_ref (min and max of finite values,
+ * the padding's max, product and sums), so the same boxes.  The
+ * nonzero-area test's filter runs in double two lanes at a time; a lane it
+ * cannot clear (maybe collinear) is decided by isect__triangle_refit.
+ */
+static inline __m128 select_ps(__m128 mask, __m128 a, __m128 b)
+{
+    return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b));
+}
+
+/* the lanes of the 4-bit set i */
+static const uint32_t lane_masks[16][4] __attribute__((aligned(16))) = {
+#define M(i) {(i) & 1 ? ~0u : 0, (i) & 2 ? ~0u : 0, (i) & 4 ? ~0u : 0, (i) & 8 ? ~0u : 0}
+    M(0), M(1), M(2), M(3), M(4), M(5), M(6), M(7), M(8), M(9), M(10), M(11), M(12), M(13), M(14), M(15),
+#undef M
+};
+
+static inline __m128 lane_mask(int bits) { return _mm_load_ps((const float *)lane_masks[bits]); }
+
+/* (of finite values or infinities: no NaN) */
+static inline float hmin(__m128 x)
+{
+    x = _mm_min_ps(x, _mm_movehl_ps(x, x));
+    return _mm_cvtss_f32(_mm_min_ss(x, _mm_shuffle_ps(x, x, 1)));
+}
+
+static inline float hmax(__m128 x)
+{
+    x = _mm_max_ps(x, _mm_movehl_ps(x, x));
+    return _mm_cvtss_f32(_mm_max_ss(x, _mm_shuffle_ps(x, x, 1)));
+}
+
+/* Lanes of a double pair whose cross product is provably nonzero:
+ * triangles.c's zero_area filter, |x - y| > 2^-50 max(|x|, |y|) for some
+ * component of (b - a) x (c - a). */
+static inline int area_nonzero_pd(const __m128d a[3], const __m128d b[3], const __m128d c[3])
+{
+    const __m128d sign = _mm_set1_pd(-0.0), k = _mm_set1_pd(0x1p-50);
+    __m128d e1[3], e2[3];
+    for (int i = 0; i < 3; i++) {
+        e1[i] = _mm_sub_pd(b[i], a[i]);
+        e2[i] = _mm_sub_pd(c[i], a[i]);
+    }
+    __m128d nz = _mm_setzero_pd();
+    for (int i = 0; i < 3; i++) {
+        const int j = (i + 1) % 3, l = (i + 2) % 3;
+        const __m128d x = _mm_mul_pd(e1[j], e2[l]), y = _mm_mul_pd(e1[l], e2[j]);
+        const __m128d d = _mm_andnot_pd(sign, _mm_sub_pd(x, y));
+        const __m128d m = _mm_max_pd(_mm_andnot_pd(sign, x), _mm_andnot_pd(sign, y));
+        nz = _mm_or_pd(nz, _mm_cmpgt_pd(d, _mm_mul_pd(k, m)));
+    }
+    return _mm_movemask_pd(nz);
+}
+
+/* an empty or generic lane's corners, as clear_block writes them */
+static const float refit_nan[3] = {NAN, NAN, NAN};
+
+/* Half h of block b: its triangle lanes' corners written, their validity
+ * (false: one is no longer valid), exact bounds and largest coordinate
+ * merged into lo, hi, m. */
+static bool refit_half(const isect_scene *s, bool all_triangles, isect_block8 *b, int h, __m128 lo[3], __m128 hi[3],
+                       __m128 *m)
+{
+    const float *p[3][4];
+    int used = 0;
+    const isect_geometry *g = NULL;
+    for (int j = 0; j < 4; j++) {
+        const int l = 4 * h + j;
+        if (all_triangles ? b->geom_id[l] == ISECT_INVALID_ID : !is_triangle_lane(s, b, l)) {
+            p[0][j] = p[1][j] = p[2][j] = refit_nan;
+            continue;
+        }
+        used |= 1 << j;
+        if (!g || g->id != b->geom_id[l])
+            g = &s->geoms[b->geom_id[l]];
+        const uint32_t *ix = isect__triangle(g, b->prim_id[l]);
+        if (ix[0] >= g->vertex_count || ix[1] >= g->vertex_count || ix[2] >= g->vertex_count)
+            return false; /* a bad shared index: the rebuild reports it */
+        for (int k = 0; k < 3; k++)
+            p[k][j] = isect__vertex(g, ix[k]);
+    }
+    if (!used)
+        return true;
+    __m128 v[3][3];
+    for (int k = 0; k < 3; k++)
+        for (int a = 0; a < 3; a++) {
+            v[k][a] = _mm_set_ps(p[k][3][a], p[k][2][a], p[k][1][a], p[k][0][a]);
+            _mm_storeu_ps(&b->v[k][a][4 * h], v[k][a]);
+        }
+    const __m128 mask = lane_mask(used);
+    /* finite (x - x is 0 exactly for finite x), no two corners equal */
+    __m128 z = _mm_setzero_ps();
+    for (int k = 0; k < 3; k++)
+        for (int a = 0; a < 3; a++)
+            z = _mm_add_ps(z, _mm_sub_ps(v[k][a], v[k][a]));
+    __m128 bad = _mm_cmpneq_ps(z, _mm_setzero_ps());
+    for (int k = 0; k < 3; k++) {
+        const int n = (k + 1) % 3;
+        bad = _mm_or_ps(bad, _mm_and_ps(_mm_and_ps(_mm_cmpeq_ps(v[k][0], v[n][0]), _mm_cmpeq_ps(v[k][1], v[n][1])),
+                                        _mm_cmpeq_ps(v[k][2], v[n][2])));
+    }
+    if (_mm_movemask_ps(_mm_and_ps(bad, mask)))
+        return false;
+    /* a nonzero area */
+    int clear = 0;
+    for (int pair = 0; pair < 2; pair++) {
+        __m128d c[3][3];
+        for (int k = 0; k < 3; k++)
+            for (int a = 0; a < 3; a++)
+                c[k][a] = _mm_cvtps_pd(pair ? _mm_movehl_ps(v[k][a], v[k][a]) : v[k][a]);
+        clear |= area_nonzero_pd(c[0], c[1], c[2]) << (2 * pair);
+    }
+    for (int j = 0; j < 4; j++)
+        if ((used >> j & 1) && !(clear >> j & 1)) {
+            isect_refit_acc scratch;
+            float corners[3][3];
+            const int l = 4 * h + j;
+            if (!isect__triangle_refit(&s->geoms[b->geom_id[l]], b->prim_id[l], corners, &scratch))
+                return false;
+        }
+    const __m128 inf = _mm_set1_ps(INFINITY), sign = _mm_set1_ps(-0.0f);
+    for (int a = 0; a < 3; a++) {
+        const __m128 l3 = _mm_min_ps(v[0][a], _mm_min_ps(v[1][a], v[2][a]));
+        const __m128 h3 = _mm_max_ps(v[0][a], _mm_max_ps(v[1][a], v[2][a]));
+        lo[a] = _mm_min_ps(lo[a], select_ps(mask, l3, inf));
+        hi[a] = _mm_max_ps(hi[a], select_ps(mask, h3, _mm_sub_ps(_mm_setzero_ps(), inf)));
+        *m = _mm_max_ps(*m, _mm_and_ps(mask, _mm_max_ps(_mm_andnot_ps(sign, l3), _mm_andnot_ps(sign, h3))));
+    }
+    return true;
+}
+
+/* Phase 1 on the blocks of chunks [begin, end). */
+static void refit_blocks(void *p, size_t begin, size_t end)
+{
+    refit_job *job = p;
+    const isect_scene *s = job->s;
+    isect_wide_bvh *w = job->w;
+    for (size_t c = begin; c < end; c++) {
+        const size_t b0 = c * job->chunk;
+        const size_t b1 = w->block_count - b0 < job->chunk ? w->block_count : b0 + job->chunk;
+        __m128 lo[3], hi[3], m = _mm_setzero_ps();
+        for (int a = 0; a < 3; a++) {
+            lo[a] = _mm_set1_ps(INFINITY);
+            hi[a] = _mm_set1_ps(-INFINITY);
+        }
+        bool changed = false;
+        for (size_t b = b0; b < b1 && !changed; b++)
+            changed = !refit_half(s, job->all_triangles, &w->blocks[b], 0, lo, hi, &m) ||
+                      !refit_half(s, job->all_triangles, &w->blocks[b], 1, lo, hi, &m);
+        for (int a = 0; a < 3; a++) {
+            job->lo[c][a] = hmin(lo[a]);
+            job->hi[c][a] = hmax(hi[a]);
+        }
+        job->tri_max_abs[c] = hmax(m);
+        job->changed[c] = changed;
+    }
+}
+
+/* The union of the padded boxes of the triangle lanes [lane, lane + nt)
+ * of the leaf whose first block is bl, from their corners. */
+static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, float lo[3], float hi[3])
+{
+    const __m128 inf = _mm_set1_ps(INFINITY), ninf = _mm_set1_ps(-INFINITY), sign = _mm_set1_ps(-0.0f);
+    __m128 plo[3] = {inf, inf, inf}, phi[3] = {ninf, ninf, ninf};
+    for (uint32_t first = lane, end = lane + nt; first < end;) {
+        /* the leaf's lanes [first, stop) in half block h */
+        const uint32_t h = first / 4, stop = end < 4 * h + 4 ? end : 4 * h + 4;
+        const isect_block8 *b = &bl[h / 2];
+        const int base = (int)(h % 2) * 4;
+        const __m128 mask = lane_mask(((1 << (stop - 4 * h)) - 1) & ~((1 << (first - 4 * h)) - 1));
+        __m128 l3[3], h3[3], m = _mm_setzero_ps();
+        for (int a = 0; a < 3; a++) {
+            const __m128 x = _mm_loadu_ps(&b->v[0][a][base]), y = _mm_loadu_ps(&b->v[1][a][base]),
+                         z = _mm_loadu_ps(&b->v[2][a][base]);
+            l3[a] = _mm_min_ps(x, _mm_min_ps(y, z));
+            h3[a] = _mm_max_ps(x, _mm_max_ps(y, z));
+            m = _mm_max_ps(m, _mm_max_ps(_mm_andnot_ps(sign, l3[a]), _mm_andnot_ps(sign, h3[a])));
+        }
+        const __m128 e = _mm_mul_ps(m, _mm_set1_ps(0x1p-21f));
+        for (int a = 0; a < 3; a++) {
+            plo[a] = _mm_min_ps(plo[a], select_ps(mask, _mm_sub_ps(l3[a], e), inf));
+            phi[a] = _mm_max_ps(phi[a], select_ps(mask, _mm_add_ps(h3[a], e), ninf));
+        }
+        first = stop;
+    }
+    for (int a = 0; a < 3; a++) {
+        lo[a] = hmin(plo[a]);
+        hi[a] = hmax(phi[a]);
+    }
+}
+#else
+/* One lane at a time (isect__triangle_refit). */
+static void refit_blocks(void *p, size_t begin, size_t end)
+{
+    refit_job *job = p;
+    const isect_scene *s = job->s;
+    isect_wide_bvh *w = job->w;
+    for (size_t c = begin; c < end; c++) {
+        const size_t b0 = c * job->chunk;
+        const size_t b1 = w->block_count - b0 < job->chunk ? w->block_count : b0 + job->chunk;
+        isect_refit_acc acc;
+        for (int k = 0; k < 4; k++) {
+            acc.lo[k] = acc.plo[k] = INFINITY;
+            acc.hi[k] = acc.phi[k] = -INFINITY;
+        }
+        acc.max_abs = 0.0f;
+        bool changed = false;
+        for (size_t b = b0; b < b1 && !changed; b++) {
+            isect_block8 *bl = &w->blocks[b];
+            for (int l = 0; l < ISECT_WIDE && !changed; l++) {
+                if (!is_triangle_lane(s, bl, l))
+                    continue;
+                const isect_geometry *g = &s->geoms[bl->geom_id[l]];
+                const uint32_t *ix = isect__triangle(g, bl->prim_id[l]);
+                float c3[3][3];
+                /* (a bad shared index: the rebuild reports it) */
+                changed = ix[0] >= g->vertex_count || ix[1] >= g->vertex_count || ix[2] >= g->vertex_count ||
+                          !isect__triangle_refit(g, bl->prim_id[l], c3, &acc);
+                if (changed)
+                    break;
+                for (int k = 0; k < 3; k++)
+                    for (int a = 0; a < 3; a++)
+                        bl->v[k][a][l] = c3[k][a];
+            }
+        }
+        memcpy(job->lo[c], acc.lo, sizeof job->lo[c]);
+        memcpy(job->hi[c], acc.hi, sizeof job->hi[c]);
+        job->tri_max_abs[c] = acc.max_abs;
+        job->changed[c] = changed;
+    }
+}
+
+static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, float lo[3], float hi[3])
+{
+    empty_box(lo, hi);
+    for (uint32_t i = 0; i < nt; i++) {
+        const isect_block8 *b = &bl[(lane + i) / ISECT_WIDE];
+        const int l = (int)((lane + i) % ISECT_WIDE);
+        float plo[3], phi[3];
+        for (int a = 0; a < 3; a++) {
+            const float x = b->v[0][a][l], y = b->v[1][a][l], z = b->v[2][a][l];
+            plo[a] = isect__minf(x, isect__minf(y, z));
+            phi[a] = isect__maxf(x, isect__maxf(y, z));
+        }
+        isect__pad_triangle_box(plo, phi);
+        merge_box(lo, hi, plo, phi);
+    }
+}
+#endif
+
+/* Leaf child `ref` (aux its node's aux entry): its box into lo, hi, and
+ * its spheres' and user primitives' exact bounds into slo, shi.  False
+ * when one of those is no longer valid. */
+static bool leaf_box(const isect_scene *s, const isect_wide_bvh *w, uint32_t ref, uint32_t aux, float slo[3],
+                     float shi[3], float lo[3], float hi[3])
+{
+    const isect_block8 *bl = &w->blocks[ref & ~ISECT_CHILD_LEAF];
+    const uint32_t tb = aux & 0xFFu, gb = (aux >> 8) & 0xFFu;
+    tri_lanes_box(bl, ISECT_AUX_LANE(aux), ISECT_AUX_NTRI(aux), lo, hi);
+    for (uint32_t j = 0; j < gb * ISECT_WIDE; j++) {
+        const isect_block8 *b = &bl[tb + j / ISECT_WIDE];
+        const int l = (int)(j % ISECT_WIDE);
+        const uint32_t gid = b->geom_id[l];
+        if (gid == ISECT_INVALID_ID)
+            continue;
+        float plo[3], phi[3];
+        if (!isect__prim_bounds(&s->geoms[gid], b->prim_id[l], plo, phi))
+            return false;
+        merge_box(lo, hi, plo, phi);
+        merge_box(slo, shi, plo, phi);
+    }
+    return true;
+}
+
+static void set_slot(isect_node8 *n, int i, const float lo[3], const float hi[3])
+{
+    n->lo_x[i] = lo[0], n->lo_y[i] = lo[1], n->lo_z[i] = lo[2];
+    n->hi_x[i] = hi[0], n->hi_y[i] = hi[1], n->hi_z[i] = hi[2];
+}
+
+/* Phase 3 on the nodes of chunks [begin, end). */
+static void refit_leaf_children(void *p, size_t begin, size_t end)
+{
+    refit_job *job = p;
+    isect_wide_bvh *w = job->w;
+    for (size_t c = begin; c < end; c++) {
+        const size_t n0 = c * job->chunk;
+        const size_t n1 = w->node_count - n0 < job->chunk ? w->node_count : n0 + job->chunk;
+        float slo[3], shi[3];
+        empty_box(slo, shi);
+        bool changed = false;
+        for (size_t n = n0; n < n1 && !changed; n++) {
+            isect_node8 *node = &w->nodes[n];
+            for (int i = 0; i < ISECT_WIDE; i++) {
+                const uint32_t ref = node->child[i];
+                if (ref == ISECT_CHILD_EMPTY || !(ref & ISECT_CHILD_LEAF))
+                    continue;
+                float lo[3], hi[3];
+                if (!leaf_box(job->s, w, ref, node->aux[i], slo, shi, lo, hi)) {
+                    changed = true;
+                    break;
+                }
+                set_slot(node, i, lo, hi);
+            }
+        }
+        memcpy(job->lo[c], slo, sizeof slo);
+        memcpy(job->hi[c], shi, sizeof shi);
+        job->changed[c] = changed;
+    }
+}
+
+/* Phase 2: a primitive the commit found invalid that is valid now (or
+ * whose shared indices went out of range). */
+static bool became_valid(const isect_scene *s)
+{
+    for (uint32_t gi = 0; gi < s->geom_count; gi++) {
+        const isect_geometry *g = &s->geoms[gi];
+        const uint8_t *v = g->valid, *end = g->valid + g->prim_count;
+        while ((v = memchr(v, 0, (size_t)(end - v))) != NULL) {
+            const uint32_t i = (uint32_t)(v - g->valid);
+            float lo[3], hi[3];
+            if (g->kind == ISECT_GEOM_TRIANGLES) {
+                const uint32_t *ix = isect__triangle(g, i);
+                if (ix[0] >= g->vertex_count || ix[1] >= g->vertex_count || ix[2] >= g->vertex_count)
+                    return true; /* a bad shared index: the rebuild reports it */
+            }
+            if (isect__prim_bounds(g, i, lo, hi))
+                return true;
+            v++;
+        }
+    }
+    return false;
+}
+
+/* The union of node n's eight child boxes (empty slots add nothing). */
+static void node_box(const isect_node8 *n, float lo[3], float hi[3])
+{
+    empty_box(lo, hi);
+    for (int i = 0; i < ISECT_WIDE; i++) {
+        lo[0] = isect__minf(lo[0], n->lo_x[i]), hi[0] = isect__maxf(hi[0], n->hi_x[i]);
+        lo[1] = isect__minf(lo[1], n->lo_y[i]), hi[1] = isect__maxf(hi[1], n->hi_y[i]);
+        lo[2] = isect__minf(lo[2], n->lo_z[i]), hi[2] = isect__maxf(hi[2], n->hi_z[i]);
+    }
+}
+
+void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
+{
+    isect_wide_bvh *w = s->wide;
+    refit_job job_storage, *job = &job_storage; /* ~1.6 KB */
+    job->s = s;
+    job->w = w;
+    job->all_triangles = true;
+    for (uint32_t gi = 0; gi < s->geom_count; gi++)
+        job->all_triangles &= s->geoms[gi].kind == ISECT_GEOM_TRIANGLES;
+    *changed = false;
+    float lo[3], hi[3], m = 0.0f;
+    empty_box(lo, hi);
+
+    /* 1: the blocks */
+    size_t chunks = chunk_count(w->block_count, &job->chunk);
+    isect__parallel_for(chunks, 1, threads, refit_blocks, job);
+    for (size_t c = 0; c < chunks; c++) {
+        merge_box(lo, hi, job->lo[c], job->hi[c]);
+        m = isect__maxf(m, job->tri_max_abs[c]);
+        *changed |= job->changed[c];
+    }
+    /* 2: what the tree does not hold */
+    if (*changed || became_valid(s)) {
+        *changed = true;
+        return;
+    }
+    /* 3: the leaf children (and a root that is a leaf) */
+    chunks = chunk_count(w->node_count, &job->chunk);
+    isect__parallel_for(chunks, 1, threads, refit_leaf_children, job);
+    for (size_t c = 0; c < chunks; c++) {
+        merge_box(lo, hi, job->lo[c], job->hi[c]);
+        *changed |= job->changed[c];
+    }
+    float rlo[3], rhi[3];
+    empty_box(rlo, rhi);
+    if (w->root != ISECT_CHILD_EMPTY && (w->root & ISECT_CHILD_LEAF))
+        *changed |= !leaf_box(s, w, w->root, w->root_aux, lo, hi, rlo, rhi);
+    if (*changed)
+        return;
+    /* 4: the inner children, children before parents */
+    for (size_t n = w->node_count; n-- > 0;) {
+        isect_node8 *node = &w->nodes[n];
+        for (int i = 0; i < ISECT_WIDE; i++) {
+            const uint32_t ref = node->child[i];
+            if (ref == ISECT_CHILD_EMPTY || (ref & ISECT_CHILD_LEAF))
+                continue;
+            if (ref <= n) { /* not the collapse's order: build again instead */
+                *changed = true;
+                return;
+            }
+            float clo[3], chi[3];
+            node_box(&w->nodes[ref], clo, chi);
+            set_slot(node, i, clo, chi);
+        }
+    }
+    if (w->root != ISECT_CHILD_EMPTY && !(w->root & ISECT_CHILD_LEAF))
+        node_box(&w->nodes[w->root], rlo, rhi);
+    if (w->root != ISECT_CHILD_EMPTY) { /* (an empty tree's stay as built) */
+        memcpy(w->root_lo, rlo, sizeof rlo);
+        memcpy(w->root_hi, rhi, sizeof rhi);
+        w->tri_max_abs = m;
+        isect__wide_set_limits(w);
+    }
+    memcpy(s->stats.bounds_lower, lo, sizeof lo);
+    memcpy(s->stats.bounds_upper, hi, sizeof hi);
+}

@@ -1,0 +1,413 @@
+/*
+ * test_refit.c — isect_scene_refit: a committed scene refitted after its
+ * shared vertices and spheres moved answers exactly what the reference scan
+ * of the moved scene answers, with every kernel, every build quality
+ * (spatial splits' clipped references included) and 1-2 threads, frame
+ * after frame, for small motions and for a scramble that leaves the tree
+ * grouped for nothing; the refitted tree passes the validator; a
+ * primitive becoming valid or invalid makes it a rebuild; the state
+ * errors; a bad shared index leaves the scene uncommitted; and a refit
+ * allocates nothing but its threads' team (and succeeds without it).
+ */
+#define _POSIX_C_SOURCE 200809L /* setenv */
+#include "isect.h"
+#include "testutil.h"
+#include "bvh.h"
+#include "wide.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* A jittered grid of triangles, a few long diagonal strips across it
+ * (which spatial splits cut), and a row of spheres, all shared. */
+typedef struct frame_scene {
+    float *v;
+    size_t nv;
+    uint32_t *idx;
+    size_t nt;
+    float sp[4 * 16];
+    int n;
+} frame_scene;
+
+#define STRIPS 12
+
+static void make_scene(frame_scene *f, int n, tu_rng *rng)
+{
+    f->n = n;
+    const size_t grid_v = (size_t)(n + 1) * (size_t)(n + 1);
+    f->nv = grid_v + 3 * STRIPS;
+    f->nt = 2 * (size_t)n * (size_t)n + STRIPS;
+    f->v = malloc(f->nv * 3 * sizeof *f->v);
+    f->idx = malloc(f->nt * 3 * sizeof *f->idx);
+    CHECK(f->v && f->idx);
+    for (int y = 0; y <= n; y++)
+        for (int x = 0; x <= n; x++) {
+            float *p = &f->v[3 * ((size_t)y * (n + 1) + x)];
+            p[0] = (float)x + tu_range(rng, -0.3f, 0.3f);
+            p[1] = (float)y + tu_range(rng, -0.3f, 0.3f);
+            p[2] = tu_range(rng, -2.0f, 2.0f);
+        }
+    size_t t = 0;
+    for (int y = 0; y < n; y++)
+        for (int x = 0; x < n; x++) {
+            const uint32_t a = (uint32_t)(y * (n + 1) + x), b = a + 1, c = a + (uint32_t)(n + 1), d = c + 1;
+            const uint32_t q[6] = {a, b, d, a, d, c};
+            memcpy(&f->idx[3 * t], q, sizeof q);
+            t += 2;
+        }
+    for (int i = 0; i < STRIPS; i++) {
+        float *p = &f->v[3 * (grid_v + 3 * (size_t)i)];
+        const float o = (float)n * (float)i / STRIPS;
+        const float q[9] = {0, o, 3, (float)n, o + 0.5f * (float)n, 3.5f, (float)n, o + 0.5f * (float)n + 0.3f, 3.2f};
+        memcpy(p, q, sizeof q);
+        const uint32_t base = (uint32_t)(grid_v + 3 * (size_t)i);
+        const uint32_t tri[3] = {base, base + 1, base + 2};
+        memcpy(&f->idx[3 * t++], tri, sizeof tri);
+    }
+    for (int i = 0; i < 16; i++) {
+        f->sp[4 * i + 0] = tu_range(rng, 0, (float)n);
+        f->sp[4 * i + 1] = tu_range(rng, 0, (float)n);
+        f->sp[4 * i + 2] = tu_range(rng, -3, 3);
+        f->sp[4 * i + 3] = tu_range(rng, 0.2f, 1.5f);
+    }
+}
+
+/* a frame's small motion: every vertex and sphere moves */
+static void move(frame_scene *f, int frame)
+{
+    for (size_t i = 0; i < f->nv; i++) {
+        f->v[3 * i + 0] += 0.1f * cosf(0.11f * (float)i + (float)frame);
+        f->v[3 * i + 2] += 0.5f * sinf(0.37f * (float)i + (float)frame);
+    }
+    for (int i = 0; i < 16; i++)
+        f->sp[4 * i + 2] += 0.25f * (float)(frame % 3 - 1);
+}
+
+/* a large motion: the grid's vertices swapped at random (every triangle
+ * lands somewhere else, far from where the tree put it) */
+static void scramble(frame_scene *f, tu_rng *rng)
+{
+    const size_t grid_v = f->nv - 3 * STRIPS;
+    for (size_t i = grid_v - 1; i > 0; i--) {
+        const size_t j = (size_t)tu_range(rng, 0, (float)(i + 1)) % (i + 1);
+        for (int a = 0; a < 3; a++) {
+            const float x = f->v[3 * i + a];
+            f->v[3 * i + a] = f->v[3 * j + a];
+            f->v[3 * j + a] = x;
+        }
+    }
+}
+
+/* the grid flattened onto z = 0 (boxes flat in z) */
+static void flatten(frame_scene *f)
+{
+    for (size_t i = 0; i < f->nv - 3 * STRIPS; i++)
+        f->v[3 * i + 2] = 0.0f;
+}
+
+static isect_status add_all(isect_scene *s, frame_scene *f, unsigned flags)
+{
+    isect_status st = isect_scene_add_triangles(s, f->v, f->nv, 0, f->idx, f->nt, flags, NULL);
+    if (st == ISECT_OK)
+        st = isect_scene_add_spheres(s, f->sp, 16, 0, flags, NULL);
+    return st;
+}
+
+/* The scene's answers against the scan of copies of the current data: hits
+ * bit for bit, occlusion equal, and the same bounds statistics.  Returns
+ * the rays that differ. */
+static long compare_with_scan(const isect_scene *s, frame_scene *f, tu_rng *rng, long rays)
+{
+    const int n = f->n;
+    isect_scene *scan;
+    CHECK_OK(isect_scene_create(&scan));
+    CHECK_OK(add_all(scan, f, ISECT_BUFFER_COPY));
+    isect_build_options o;
+    isect_build_options_init(&o);
+    o.accel = ISECT_ACCEL_SCAN;
+    CHECK_OK(isect_scene_commit(scan, &o));
+    isect_scene_stats a_st, b_st;
+    CHECK_OK(isect_scene_get_stats(s, &a_st));
+    CHECK_OK(isect_scene_get_stats(scan, &b_st));
+    CHECK(memcmp(a_st.bounds_lower, b_st.bounds_lower, sizeof a_st.bounds_lower) == 0);
+    CHECK(memcmp(a_st.bounds_upper, b_st.bounds_upper, sizeof a_st.bounds_upper) == 0);
+    CHECK(a_st.invalid_primitive_count == b_st.invalid_primitive_count);
+    long differ = 0;
+    for (long i = 0; i < rays; i++) {
+        isect_ray r;
+        r.org[0] = tu_range(rng, -1, (float)n + 1);
+        r.org[1] = tu_range(rng, -1, (float)n + 1);
+        r.org[2] = i % 2 ? 6.0f : tu_range(rng, -4, 4);
+        if (i % 2) {
+            r.dir[0] = tu_range(rng, -0.2f, 0.2f);
+            r.dir[1] = tu_range(rng, -0.2f, 0.2f);
+            r.dir[2] = -1.0f;
+        } else {
+            tu_unit_vector(rng, r.dir);
+        }
+        r.tmin = 0.0f;
+        r.tmax = i % 5 == 0 ? tu_range(rng, 0, 8) : INFINITY;
+        if (i % 3 == 2) {
+            /* grazing the plane z = 0 from a hair above or below it (flat()
+             * puts the grid there): the watertight test's hit may lie a few
+             * ulps outside a triangle's exact box, which the padded boxes
+             * must still hold (triangles.c) */
+            r.org[2] = (float)((int)(i % 7) - 3) * 0x1p-22f;
+            r.dir[2] = tu_range(rng, -1e-3f, 1e-3f);
+            r.tmin = i % 4 ? 0.0f : -1.0f;
+        }
+        isect_hit a, b;
+        bool oa = false, ob = false;
+        CHECK_OK(isect_intersect1(s, &r, &a));
+        CHECK_OK(isect_intersect1(scan, &r, &b));
+        CHECK_OK(isect_occluded1(s, &r, &oa));
+        CHECK_OK(isect_occluded1(scan, &r, &ob));
+        if (memcmp(&a, &b, sizeof a) != 0 || oa != ob)
+            differ++;
+    }
+    isect_scene_release(scan);
+    return differ;
+}
+
+static void check_valid(const isect_scene *s, const char *what)
+{
+    char msg[256];
+    const isect_status st = s->wide ? isect__wide_validate(s, msg, sizeof msg) : isect__bvh_validate(s, msg, sizeof msg);
+    CHECK_MSG(st == ISECT_OK, "%s: %s", what, msg);
+}
+
+/* An allocator that counts its calls, and fails them when armed. */
+typedef struct counting {
+    long calls;
+    bool fail;
+} counting;
+
+static void *counting_alloc(void *user, size_t alignment, size_t size)
+{
+    counting *x = user;
+    x->calls++;
+    if (x->fail)
+        return NULL;
+    if (alignment < sizeof(void *))
+        alignment = sizeof(void *);
+    return aligned_alloc(alignment, (size + alignment) & ~(alignment - 1)); /* a multiple, nonzero */
+}
+
+static void counting_release(void *user, void *p)
+{
+    (void)user;
+    free(p);
+}
+
+/* Every kernel (and the binary traversal, whose refit is a rebuild), every
+ * quality, 1-2 threads: frames of motion, a scramble, more frames. */
+static void test_frames(void)
+{
+    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
+    int variants = 1;
+    while (kernels[variants - 1])
+        variants++;
+    const long rays = (long)tu_scaled(1500);
+    int spatial = 0;
+    for (int v = 0; v < variants; v++) {
+        const bool binary = kernels[v] == NULL;
+        setenv("ISECT_KERNEL", binary ? "binary" : kernels[v]->name, 1);
+        for (int q = 0; q < 3; q++) {
+            tu_rng rng;
+            tu_seed(&rng, 11, (uint64_t)(10 * v + q));
+            frame_scene f;
+            make_scene(&f, 30, &rng);
+            counting x = {0, false};
+            const isect_allocator al = {counting_alloc, counting_release, &x};
+            isect_scene *s;
+            CHECK_OK(isect_scene_create_with_allocator(&al, &s));
+            CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
+            isect_build_options o;
+            isect_build_options_init(&o);
+            o.quality = (isect_build_quality)q;
+            o.threads = 1 + (unsigned)((v + q) % 2);
+            CHECK_OK(isect_scene_commit(s, &o));
+            isect_scene_stats st0;
+            CHECK_OK(isect_scene_get_stats(s, &st0));
+            spatial += st0.reference_count > st0.primitive_count;
+            char what[128];
+            for (int frame = 0; frame < 7; frame++) {
+                snprintf(what, sizeof what, "%s quality %d, %u threads, frame %d",
+                         binary ? "binary" : kernels[v]->name, q, o.threads, frame);
+                if (frame == 3)
+                    scramble(&f, &rng);
+                else if (frame == 5)
+                    flatten(&f);
+                else
+                    move(&f, frame);
+                const long before = x.calls;
+                CHECK_OK(isect_scene_refit(s));
+                /* at most the team of threads; a rebuild (binary) more */
+                CHECK_MSG(binary || x.calls - before <= (o.threads > 1), "%s: %ld allocations", what,
+                          x.calls - before);
+                check_valid(s, what);
+                isect_scene_stats st;
+                CHECK_OK(isect_scene_get_stats(s, &st));
+                CHECK(st.primitive_count == f.nt + 16 && st.accel == ISECT_ACCEL_BVH);
+                CHECK_MSG(binary || (st.accel_bytes == st0.accel_bytes && st.node_count == st0.node_count &&
+                                     st.reference_count == st0.reference_count),
+                          "%s: the structure changed", what);
+                const long d = compare_with_scan(s, &f, &rng, rays);
+                CHECK_MSG(d == 0, "%s: %ld of %ld rays differ from the scan", what, d, rays);
+            }
+            isect_scene_release(s);
+            free(f.v);
+            free(f.idx);
+        }
+    }
+    unsetenv("ISECT_KERNEL");
+    CHECK_MSG(spatial > 0, "no tree had spatial splits' references to refit");
+}
+
+/* A primitive that becomes invalid, or valid again: the refit rebuilds. */
+static void test_validity_changes(void)
+{
+    tu_rng rng;
+    tu_seed(&rng, 12, 1);
+    frame_scene f;
+    make_scene(&f, 16, &rng);
+    isect_scene *s;
+    CHECK_OK(isect_scene_create(&s));
+    CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
+    CHECK_OK(isect_scene_commit(s, NULL));
+    const long rays = (long)tu_scaled(1500);
+    float keep[3], keep_sp = f.sp[4 * 3 + 3];
+    memcpy(keep, &f.v[3 * 20], sizeof keep);
+    /* vertex 20 onto vertex 21: the triangles using both have zero area */
+    memcpy(&f.v[3 * 20], &f.v[3 * 21], sizeof keep);
+    CHECK_OK(isect_scene_refit(s));
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.invalid_primitive_count == 2);
+    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    check_valid(s, "a degenerate triangle");
+    /* valid again */
+    memcpy(&f.v[3 * 20], keep, sizeof keep);
+    move(&f, 1);
+    CHECK_OK(isect_scene_refit(s));
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.invalid_primitive_count == 0);
+    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    /* a NaN vertex, a sphere of radius 0 */
+    f.v[3 * 7 + 1] = NAN;
+    f.sp[4 * 3 + 3] = 0.0f;
+    CHECK_OK(isect_scene_refit(s));
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.invalid_primitive_count > 1);
+    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    f.v[3 * 7 + 1] = 7.0f;
+    f.sp[4 * 3 + 3] = keep_sp;
+    CHECK_OK(isect_scene_refit(s));
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.invalid_primitive_count == 0);
+    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    check_valid(s, "valid again");
+    isect_scene_release(s);
+    free(f.v);
+    free(f.idx);
+}
+
+static void test_states(void)
+{
+    tu_rng rng;
+    tu_seed(&rng, 13, 1);
+    frame_scene f;
+    make_scene(&f, 8, &rng);
+    CHECK_STATUS(isect_scene_refit(NULL), ISECT_ERROR_INVALID_ARGUMENT);
+    isect_scene *s;
+    CHECK_OK(isect_scene_create(&s));
+    CHECK_STATUS(isect_scene_refit(s), ISECT_ERROR_INVALID_OPERATION);
+    CHECK(strstr(isect_last_error(), "not committed") != NULL);
+    CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
+    CHECK_OK(isect_scene_commit(s, NULL));
+    /* a bad shared index: uncommitted, then commits once it is mended */
+    const uint32_t keep = f.idx[5];
+    f.idx[5] = (uint32_t)f.nv;
+    CHECK_STATUS(isect_scene_refit(s), ISECT_ERROR_OUT_OF_RANGE);
+    CHECK(strstr(isect_last_error(), "isect_scene_refit") != NULL);
+    const isect_ray r = {{1, 1, 5}, 0, {0, 0, -1}, INFINITY};
+    isect_hit h;
+    CHECK_STATUS(isect_intersect1(s, &r, &h), ISECT_ERROR_INVALID_OPERATION);
+    CHECK_STATUS(isect_scene_refit(s), ISECT_ERROR_INVALID_OPERATION);
+    f.idx[5] = keep;
+    CHECK_OK(isect_scene_commit(s, NULL));
+    move(&f, 2);
+    CHECK_OK(isect_scene_refit(s));
+    CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
+    isect_scene_release(s);
+    /* the scan: a refit is its rebuild */
+    CHECK_OK(isect_scene_create(&s));
+    CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
+    isect_build_options o;
+    isect_build_options_init(&o);
+    o.accel = ISECT_ACCEL_SCAN;
+    CHECK_OK(isect_scene_commit(s, &o));
+    move(&f, 3);
+    CHECK_OK(isect_scene_refit(s));
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.accel == ISECT_ACCEL_SCAN);
+    CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
+    isect_scene_release(s);
+    /* an empty scene refits */
+    CHECK_OK(isect_scene_create(&s));
+    CHECK_OK(isect_scene_commit(s, NULL));
+    CHECK_OK(isect_scene_refit(s));
+    CHECK_OK(isect_intersect1(s, &r, &h));
+    CHECK(h.geom_id == ISECT_INVALID_ID);
+    isect_scene_release(s);
+    free(f.v);
+    free(f.idx);
+}
+
+/* Out of memory: a 2-thread refit runs on one thread without its team; a
+ * refit that has to rebuild fails as a rebuild does (uncommitted). */
+static void test_out_of_memory(void)
+{
+    tu_rng rng;
+    tu_seed(&rng, 14, 1);
+    frame_scene f;
+    make_scene(&f, 20, &rng);
+    counting x = {0, false};
+    const isect_allocator al = {counting_alloc, counting_release, &x};
+    isect_scene *s;
+    CHECK_OK(isect_scene_create_with_allocator(&al, &s));
+    CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
+    isect_build_options o;
+    isect_build_options_init(&o);
+    o.threads = 2;
+    CHECK_OK(isect_scene_commit(s, &o));
+    move(&f, 1);
+    x.fail = true;
+    CHECK_OK(isect_scene_refit(s));
+    x.fail = false;
+    CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
+    f.v[3 * 5] = NAN; /* a rebuild, which cannot allocate */
+    x.fail = true;
+    CHECK_STATUS(isect_scene_refit(s), ISECT_ERROR_OUT_OF_MEMORY);
+    x.fail = false;
+    const isect_ray r = {{1, 1, 5}, 0, {0, 0, -1}, INFINITY};
+    isect_hit h;
+    CHECK_STATUS(isect_intersect1(s, &r, &h), ISECT_ERROR_INVALID_OPERATION);
+    CHECK_OK(isect_scene_commit(s, &o));
+    CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
+    isect_scene_release(s);
+    free(f.v);
+    free(f.idx);
+}
+
+int main(void)
+{
+    test_frames();
+    test_validity_changes();
+    test_states();
+    test_out_of_memory();
+    return tu_finish("test_refit");
+}
