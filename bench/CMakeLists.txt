@@ -38,3 +38,6 @@ if(EMBREE3_INCLUDE_DIR AND EMBREE3_LIBRARY)
   target_include_directories(rebuild_times PRIVATE ${EMBREE3_INCLUDE_DIR})
   target_link_libraries(rebuild_times PRIVATE ${EMBREE3_LIBRARY})
 endif()
+# refit_quality: the queries on a refitted tree against a rebuilt one as a
+# mesh bends further and further from the pose it was built at.
+isect_mesh_tool(refit_quality)

@@ -278,9 +278,14 @@ ISECT_API isect_status isect_scene_rebuild(isect_scene *scene, const isect_build
  * the scan's whatever the motion.  But the tree was grouped for the
  * positions it was built at, so queries slow down as the geometry moves
  * away from them: rebuild now and then (every few frames, or when the
- * motion is large).  Where a refit cannot keep the tree it rebuilds the
- * scene with its last options instead: when a primitive has become valid
- * or invalid (a triangle collapsed to a line, a NaN vertex), on the scan,
+ * motion is large).  Build scenes you refit without spatial splits
+ * (ISECT_BUILD_FAST, or split_budget < 0): a refit bounds each of a split
+ * triangle's references by the whole triangle, which on a scene with big
+ * triangles makes the refitted tree much slower even before anything
+ * moves (Crytek Sponza's default tree: 0.36x).  Where a refit cannot keep
+ * the tree it rebuilds the scene with its last options instead: when a
+ * primitive has become valid or invalid (a triangle collapsed to a line,
+ * or one that was degenerate no longer is; a NaN vertex), on the scan,
  * and with ISECT_KERNEL=binary.  Uses the last commit's thread count; no
  * query may run on the scene meanwhile.  A bad shared index leaves the
  * scene uncommitted, as a failed rebuild does.  The statistics keep
