@@ -9,7 +9,10 @@
  * BVH at every build quality (the chosen leaf size, and leaf size 1), and for
  * every ray the closest hit (every field, t bits included), the any-hit
  * answer and the batch answers must equal the scan's; any disagreement
- * aborts with the ray and both answers printed.
+ * aborts with the ray and both answers printed.  One more BVH is committed
+ * on shared copies of the scene in another pose (the same, halved, its
+ * vertices shifted by one, or fuzzed afresh), then given the scene's data
+ * and refitted (isect_scene_refit), and must answer the same.
  */
 #include "fuzz_common.h"
 
@@ -209,13 +212,36 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
     }
 
+    /* the refitted scene: built on `pose`, then given s's data */
+    static fz_scene pose;
+    pose = s;
+    pose.shared_tris = pose.shared_sph = true;
+    const uint8_t pose_kind = fz_byte(&r) % 4;
+    for (size_t i = 0; i < 3 * s.nv; i++)
+        pose.v[i] = pose_kind == 1 ? 0.5f * s.v[i]
+                    : pose_kind == 2 ? s.v[(i + 3) % (3 * s.nv)]
+                    : pose_kind == 3 ? fz_float(&r)
+                                     : s.v[i];
+    for (size_t i = 0; i < 4 * s.ns; i++)
+        pose.sph[i] = pose_kind == 1 ? 0.5f * s.sph[i] : s.sph[i];
+    for (size_t i = 0; i < 6 * s.nu; i++)
+        pose.box[i] = pose_kind == 1 ? 0.5f * s.box[i] : s.box[i];
+    isect_scene *refit = build(&pose, ISECT_ACCEL_BVH, (isect_build_quality)(leaf_sel / 8 % 3), leaf);
+    memcpy(pose.v, s.v, sizeof s.v);
+    memcpy(pose.sph, s.sph, sizeof s.sph);
+    memcpy(pose.box, s.box, sizeof s.box);
+    if (isect_scene_refit(refit) != ISECT_OK) {
+        fprintf(stderr, "refit failed: %s\n", isect_last_error());
+        abort();
+    }
+
     isect_scene *scan = build(&s, ISECT_ACCEL_SCAN, ISECT_BUILD_DEFAULT, 0);
-    enum { NB = 4 };
+    enum { NB = 5 };
     isect_scene *bvh[NB] = {build(&s, ISECT_ACCEL_BVH, ISECT_BUILD_DEFAULT, leaf),
                             build(&s, ISECT_ACCEL_BVH, ISECT_BUILD_FAST, leaf),
                             build(&s, ISECT_ACCEL_BVH, ISECT_BUILD_HIGH, leaf),
-                            build(&s, ISECT_ACCEL_BVH, ISECT_BUILD_DEFAULT, 1)};
-    static const char *names[NB] = {"bvh default", "bvh fast", "bvh high", "bvh leaf 1"};
+                            build(&s, ISECT_ACCEL_BVH, ISECT_BUILD_DEFAULT, 1), refit};
+    static const char *names[NB] = {"bvh default", "bvh fast", "bvh high", "bvh leaf 1", "bvh refit"};
     for (size_t i = 0; i < nr; i++) {
         isect_hit h0;
         bool o0;
