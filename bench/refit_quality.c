@@ -14,7 +14,9 @@
  * from points on a sphere around the box towards random points inside it
  * (incoherent, like diffuse bounces).  Each row: the refit's and the
  * rebuild's time, both scenes' Mrays/s (median of 5 passes, alternating),
- * their ratio, and the rays whose hit records differ (must be 0: both
+ * their ratio, the refitted scene's 1 / sah_growth (isect_scene_stats: how
+ * much its SAH cost grew, which should track the ratio), and the rays
+ * whose hit records differ (must be 0: both
  * answer exactly what the scan answers).  A refit that takes about as long
  * as the rebuild was one: a primitive became valid or invalid
  * (isect_scene_refit).
@@ -154,8 +156,8 @@ int main(int argc, char **argv)
         return 1;
     printf("# %s: %zu triangles, quality %s, build threads %u, %zu rays\n", argv[1], m.triangle_count,
            argc > 2 ? argv[2] : "default", o.threads, nrays);
-    printf("| amplitude | refit ms | rebuild ms | refit Mrays/s | rebuild Mrays/s | refit / rebuild | rays differing |\n");
-    printf("|---:|---:|---:|---:|---:|---:|---:|\n");
+    printf("| amplitude | refit ms | rebuild ms | refit Mrays/s | rebuild Mrays/s | refit / rebuild | 1 / sah_growth | rays differing |\n");
+    printf("|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     static const float amps[] = {0.0f, 0.001f, 0.003f, 0.01f, 0.03f, 0.1f};
     for (size_t a = 0; a < sizeof amps / sizeof *amps; a++) {
         const float w = 2.0f * 3.14159265f / (0.25f * diag);
@@ -171,6 +173,9 @@ int main(int argc, char **argv)
         if (!ok(isect_scene_rebuild(rebuilt, &o)))
             return 1;
         const double rebuild_ms = now_ms() - t0;
+        isect_scene_stats st;
+        if (!ok(isect_scene_get_stats(refit, &st)))
+            return 1;
         double ta[5], tb[5];
         trace_ms(refit, rays, ha, nrays); /* warm-up */
         trace_ms(rebuilt, rays, hb, nrays);
@@ -184,8 +189,8 @@ int main(int argc, char **argv)
         for (size_t i = 0; i < nrays; i++)
             differ += memcmp(&ha[i], &hb[i], sizeof *ha) != 0;
         const double ma = 1e-3 * (double)nrays / ta[2], mb = 1e-3 * (double)nrays / tb[2];
-        printf("| %g | %.2f | %.2f | %.3f | %.3f | %.3f | %zu |\n", amps[a], refit_ms, rebuild_ms, ma, mb, ma / mb,
-               differ);
+        printf("| %g | %.2f | %.2f | %.3f | %.3f | %.3f | %.3f | %zu |\n", amps[a], refit_ms, rebuild_ms, ma, mb,
+               ma / mb, 1.0 / st.sah_growth, differ);
     }
     isect_scene_release(refit);
     isect_scene_release(rebuilt);

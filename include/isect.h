@@ -289,8 +289,9 @@ ISECT_API isect_status isect_scene_rebuild(isect_scene *scene, const isect_build
  * and with ISECT_KERNEL=binary.  Uses the last commit's thread count; no
  * query may run on the scene meanwhile.  A bad shared index leaves the
  * scene uncommitted, as a failed rebuild does.  The statistics keep
- * describing the tree as it was built, except the bounds and
- * build_seconds (the refit's time).
+ * describing the tree as it was built, except the bounds, build_seconds
+ * (the refit's time) and sah_growth (how much the refits have loosened the
+ * tree: the measure to rebuild by).
  */
 ISECT_API isect_status isect_scene_refit(isect_scene *scene);
 
@@ -314,6 +315,14 @@ typedef struct isect_scene_stats {
      * more when spatial splits (ISECT_BUILD_HIGH) referenced a triangle from
      * several leaves; 0 for the scan */
     size_t reference_count;
+    /* after isect_scene_refit: the SAH cost of the 8-wide tree queries run
+     * on (the expected node and leaf-block tests of a ray through the
+     * scene's box) over its cost when it was built; 1 after a commit or
+     * rebuild (and for the scan, an empty scene or a flat one).  It rises
+     * as refits loosen the boxes, and queries slow down by a similar
+     * factor, mostly a little less (BENCHMARKS.md, "Refit"): rebuild when
+     * it passes what you accept */
+    double sah_growth;
 } isect_scene_stats;
 
 ISECT_API isect_status isect_scene_get_stats(const isect_scene *scene, isect_scene_stats *stats);

@@ -497,6 +497,8 @@ void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
         memcpy(w->root_hi, rhi, sizeof rhi);
         w->tri_max_abs = m;
         isect__wide_set_limits(w);
+        const double sah = isect__wide_sah(w);
+        s->stats.sah_growth = w->sah_built > 0.0 && sah > 0.0 ? sah / w->sah_built : 1.0;
     }
     memcpy(s->stats.bounds_lower, lo, sizeof lo);
     memcpy(s->stats.bounds_upper, hi, sizeof hi);

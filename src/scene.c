@@ -385,6 +385,7 @@ static isect_status commit_build(isect_scene *s, isect_build_options o, unsigned
                 refs[n++] = refs[i];
     }
     st->geometry_count = s->geom_count;
+    st->sah_growth = 1.0;
     st->primitive_count = s->prim_count;
     st->invalid_primitive_count = s->prim_count - n;
     st->accel = o.accel;

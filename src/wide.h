@@ -71,6 +71,8 @@ typedef struct isect_wide_bvh {
     float leaf_sz_limit;
 
     size_t max_depth;
+    /* isect__wide_sah when the collapse made the tree (a refit compares) */
+    double sah_built;
 } isect_wide_bvh;
 
 /* What the collapse needs to know of a binary BVH (bvh_build.c's tree,
@@ -95,6 +97,10 @@ void isect__wide_release(const isect_scene *s, isect_wide_bvh *w);
 /* max_abs from the root box and leaf_sz_limit from tri_max_abs, which the
  * caller has set (the collapse, and the refit). */
 void isect__wide_set_limits(isect_wide_bvh *w);
+/* The tree's SAH cost as the collapse's programme counts it (a node 1, a
+ * leaf 1 a block, each weighted by its box's surface area relative to the
+ * root's), from the boxes the nodes hold; 0 for an empty or flat root. */
+double isect__wide_sah(const isect_wide_bvh *w);
 /* Refit (refit.c): the tree's corner copies and boxes from the geometries'
  * current data, the structure kept.  *changed: some primitive became valid
  * or invalid (the tree cannot say so: the caller rebuilds instead; the

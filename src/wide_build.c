@@ -938,6 +938,7 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
     w->tri_max_abs = c.tri_max_abs;
     bin_bounds(&c, v->root, w->root_lo, w->root_hi);
     isect__wide_set_limits(w);
+    w->sah_built = isect__wide_sah(w);
     free_plan(&c);
     if (c.too_deep || c.too_big_leaf) {
         isect__wide_release(s, w);
@@ -962,6 +963,28 @@ void isect__wide_set_limits(isect_wide_bvh *w)
     w->max_abs = 0.0f;
     for (int i = 0; i < 3; i++)
         w->max_abs = isect__maxf(w->max_abs, isect__maxf(fabsf(w->root_lo[i]), fabsf(w->root_hi[i])));
+}
+
+double isect__wide_sah(const isect_wide_bvh *w)
+{
+    const double root = half_area(w->root_lo, w->root_hi);
+    if (w->root == ISECT_CHILD_EMPTY || !(root > 0.0))
+        return 0.0;
+    double cost = 0.0;
+    for (size_t n = 0; n < w->node_count; n++) {
+        const isect_node8 *node = &w->nodes[n];
+        for (int i = 0; i < ISECT_WIDE; i++) {
+            const uint32_t ref = node->child[i];
+            if (ref == ISECT_CHILD_EMPTY)
+                continue;
+            const float lo[3] = {node->lo_x[i], node->lo_y[i], node->lo_z[i]};
+            const float hi[3] = {node->hi_x[i], node->hi_y[i], node->hi_z[i]};
+            const uint32_t a = node->aux[i];
+            cost += half_area(lo, hi) * ((ref & ISECT_CHILD_LEAF) ? (double)((a & 0xFFu) + ((a >> 8) & 0xFFu)) : 1.0);
+        }
+    }
+    const uint32_t a = w->root_aux;
+    return (w->root & ISECT_CHILD_LEAF) ? (double)((a & 0xFFu) + ((a >> 8) & 0xFFu)) : 1.0 + cost / root;
 }
 
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w)

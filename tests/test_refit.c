@@ -232,6 +232,7 @@ static void test_frames(void)
             isect_scene_stats st0;
             CHECK_OK(isect_scene_get_stats(s, &st0));
             spatial += st0.reference_count > st0.primitive_count;
+            CHECK(st0.sah_growth == 1.0);
             char what[128];
             for (int frame = 0; frame < 7; frame++) {
                 snprintf(what, sizeof what, "%s quality %d, %u threads, frame %d",
@@ -256,6 +257,13 @@ static void test_frames(void)
                           "%s: the structure changed", what);
                 const long d = compare_with_scan(s, &f, &rng, rays);
                 CHECK_MSG(d == 0, "%s: %ld of %ld rays differ from the scan", what, d, rays);
+                /* the scramble leaves the tree grouped for nothing: its
+                 * SAH cost grows many times (a rebuild's is 1) */
+                if (frame == 3)
+                    CHECK_MSG(binary ? st.sah_growth == 1.0 : st.sah_growth > 3.0, "%s: sah_growth %g", what,
+                              st.sah_growth);
+                else
+                    CHECK_MSG(st.sah_growth >= 0.5 && st.sah_growth < 1e6, "%s: sah_growth %g", what, st.sah_growth);
             }
             isect_scene_release(s);
             free(f.v);
