@@ -92,7 +92,7 @@ static bool is_triangle_lane(const isect_scene *s, const isect_block8 *b, int l)
  * Four lanes at a time (half a block), the same float operations per lane
  * as isect__triangle_refit and triangle_ref (min and max of finite values,
  * the padding's max, product and sums), so the same boxes.  The
- * nonzero-area test's filter runs in double two lanes at a time; a lane it
+ * nonzero-area test is a float filter four lanes at a time; a lane it
  * cannot clear (maybe collinear) is decided by isect__triangle_refit.
  */
 static inline __m128 select_ps(__m128 mask, __m128 a, __m128 b)
@@ -122,26 +122,36 @@ static inline float hmax(__m128 x)
     return _mm_cvtss_f32(_mm_max_ss(x, _mm_shuffle_ps(x, x, 1)));
 }
 
-/* Lanes of a double pair whose cross product is provably nonzero:
- * triangles.c's zero_area filter, |x - y| > 2^-50 max(|x|, |y|) for some
- * component of (b - a) x (c - a). */
-static inline int area_nonzero_pd(const __m128d a[3], const __m128d b[3], const __m128d c[3])
+/*
+ * Lanes whose cross product (b - a) x (c - a) is provably nonzero, in
+ * float: with e = fl(b - a), f = fl(c - a), p = fl(e_j f_k), q = fl(e_k f_j)
+ * and x = fl(p - q), each rounding is a relative error of at most u = 2^-24
+ * or, for a subnormal product, an absolute one of at most 2^-150 (a
+ * subnormal difference is exact), so if the exact component were 0,
+ * |x| <= (3u + O(u^2)) (|p| + |q|) + 2^-148.  A component with
+ * |x| > 4u (|p| + |q|) + 2^-140 (that bound computed in float, which can
+ * only round it down by a relative u) is therefore nonzero.  An overflow
+ * makes the bound inf or x NaN, and the lane is not cleared.  Lanes not
+ * cleared (nearly or exactly collinear) go to the exact test in double
+ * (triangles.c, zero_area).
+ */
+static inline int area_nonzero_ps(const __m128 a[3], const __m128 b[3], const __m128 c[3])
 {
-    const __m128d sign = _mm_set1_pd(-0.0), k = _mm_set1_pd(0x1p-50);
-    __m128d e1[3], e2[3];
+    const __m128 sign = _mm_set1_ps(-0.0f), k = _mm_set1_ps(0x1p-22f), tiny = _mm_set1_ps(0x1p-140f);
+    __m128 e[3], f[3];
     for (int i = 0; i < 3; i++) {
-        e1[i] = _mm_sub_pd(b[i], a[i]);
-        e2[i] = _mm_sub_pd(c[i], a[i]);
+        e[i] = _mm_sub_ps(b[i], a[i]);
+        f[i] = _mm_sub_ps(c[i], a[i]);
     }
-    __m128d nz = _mm_setzero_pd();
+    __m128 nz = _mm_setzero_ps();
     for (int i = 0; i < 3; i++) {
         const int j = (i + 1) % 3, l = (i + 2) % 3;
-        const __m128d x = _mm_mul_pd(e1[j], e2[l]), y = _mm_mul_pd(e1[l], e2[j]);
-        const __m128d d = _mm_andnot_pd(sign, _mm_sub_pd(x, y));
-        const __m128d m = _mm_max_pd(_mm_andnot_pd(sign, x), _mm_andnot_pd(sign, y));
-        nz = _mm_or_pd(nz, _mm_cmpgt_pd(d, _mm_mul_pd(k, m)));
+        const __m128 p = _mm_mul_ps(e[j], f[l]), q = _mm_mul_ps(e[l], f[j]);
+        const __m128 x = _mm_andnot_ps(sign, _mm_sub_ps(p, q));
+        const __m128 bound = _mm_add_ps(_mm_mul_ps(k, _mm_add_ps(_mm_andnot_ps(sign, p), _mm_andnot_ps(sign, q))), tiny);
+        nz = _mm_or_ps(nz, _mm_cmpgt_ps(x, bound));
     }
-    return _mm_movemask_pd(nz);
+    return _mm_movemask_ps(nz);
 }
 
 /* an empty or generic lane's corners, as clear_block writes them */
@@ -194,14 +204,7 @@ static bool refit_half(const isect_scene *s, bool all_triangles, isect_block8 *b
     if (_mm_movemask_ps(_mm_and_ps(bad, mask)))
         return false;
     /* a nonzero area */
-    int clear = 0;
-    for (int pair = 0; pair < 2; pair++) {
-        __m128d c[3][3];
-        for (int k = 0; k < 3; k++)
-            for (int a = 0; a < 3; a++)
-                c[k][a] = _mm_cvtps_pd(pair ? _mm_movehl_ps(v[k][a], v[k][a]) : v[k][a]);
-        clear |= area_nonzero_pd(c[0], c[1], c[2]) << (2 * pair);
-    }
+    const int clear = area_nonzero_ps(v[0], v[1], v[2]);
     for (int j = 0; j < 4; j++)
         if ((used >> j & 1) && !(clear >> j & 1)) {
             isect_refit_acc scratch;

@@ -965,6 +965,14 @@ void isect__wide_set_limits(isect_wide_bvh *w)
         w->max_abs = isect__maxf(w->max_abs, isect__maxf(fabsf(w->root_lo[i]), fabsf(w->root_hi[i])));
 }
 
+/* A leaf child's weight: its blocks; an inner child's 1; an empty one's 0. */
+static double slot_weight(uint32_t ref, uint32_t aux)
+{
+    if (ref == ISECT_CHILD_EMPTY)
+        return 0.0;
+    return (ref & ISECT_CHILD_LEAF) ? (double)((aux & 0xFFu) + ((aux >> 8) & 0xFFu)) : 1.0;
+}
+
 double isect__wide_sah(const isect_wide_bvh *w)
 {
     const double root = half_area(w->root_lo, w->root_hi);
@@ -973,18 +981,35 @@ double isect__wide_sah(const isect_wide_bvh *w)
     double cost = 0.0;
     for (size_t n = 0; n < w->node_count; n++) {
         const isect_node8 *node = &w->nodes[n];
+#if defined(__SSE2__)
+        /* half_area two slots at a time (a refit's statistic: the nodes'
+         * areas were a twentieth of its time one slot at a time) */
+        const __m128d big = _mm_set1_pd(FLT_MAX), nbig = _mm_set1_pd(-FLT_MAX), zero = _mm_setzero_pd();
+        __m128d sum = zero;
+        for (int i = 0; i < ISECT_WIDE; i += 2) {
+            __m128d d[3];
+            const float *lo[3] = {node->lo_x, node->lo_y, node->lo_z}, *hi[3] = {node->hi_x, node->hi_y, node->hi_z};
+            for (int k = 0; k < 3; k++) {
+                const __m128 l2 = _mm_loadl_pi(_mm_setzero_ps(), (const __m64 *)&lo[k][i]);
+                const __m128 h2 = _mm_loadl_pi(_mm_setzero_ps(), (const __m64 *)&hi[k][i]);
+                const __m128d l = _mm_max_pd(_mm_cvtps_pd(l2), nbig), h = _mm_min_pd(_mm_cvtps_pd(h2), big);
+                d[k] = _mm_max_pd(_mm_sub_pd(h, l), zero);
+            }
+            const __m128d a = _mm_add_pd(_mm_add_pd(_mm_mul_pd(d[0], d[1]), _mm_mul_pd(d[1], d[2])), _mm_mul_pd(d[2], d[0]));
+            const __m128d wt = _mm_set_pd(slot_weight(node->child[i + 1], node->aux[i + 1]),
+                                          slot_weight(node->child[i], node->aux[i]));
+            sum = _mm_add_pd(sum, _mm_mul_pd(a, wt));
+        }
+        cost += _mm_cvtsd_f64(_mm_add_sd(sum, _mm_unpackhi_pd(sum, sum)));
+#else
         for (int i = 0; i < ISECT_WIDE; i++) {
-            const uint32_t ref = node->child[i];
-            if (ref == ISECT_CHILD_EMPTY)
-                continue;
             const float lo[3] = {node->lo_x[i], node->lo_y[i], node->lo_z[i]};
             const float hi[3] = {node->hi_x[i], node->hi_y[i], node->hi_z[i]};
-            const uint32_t a = node->aux[i];
-            cost += half_area(lo, hi) * ((ref & ISECT_CHILD_LEAF) ? (double)((a & 0xFFu) + ((a >> 8) & 0xFFu)) : 1.0);
+            cost += half_area(lo, hi) * slot_weight(node->child[i], node->aux[i]);
         }
+#endif
     }
-    const uint32_t a = w->root_aux;
-    return (w->root & ISECT_CHILD_LEAF) ? (double)((a & 0xFFu) + ((a >> 8) & 0xFFu)) : 1.0 + cost / root;
+    return (w->root & ISECT_CHILD_LEAF) ? slot_weight(w->root, w->root_aux) : 1.0 + cost / root;
 }
 
 isect_status isect__wide_build(const isect_scene *s, const isect_bvh2_view *v, isect_wide_bvh *w)

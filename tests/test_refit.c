@@ -317,6 +317,32 @@ static void test_validity_changes(void)
     CHECK(st.invalid_primitive_count == 0);
     CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
     check_valid(s, "valid again");
+    /* triangle 0 (vertices 0, 1, 18) with three distinct collinear corners
+     * (invalid: the refit's area filter must not clear it), then nearly
+     * collinear (valid: the exact test decides), then as it was */
+    float keep3[3][3];
+    const int tv[3] = {0, 1, 18};
+    for (int k = 0; k < 3; k++)
+        memcpy(keep3[k], &f.v[3 * tv[k]], sizeof keep3[k]);
+    for (int k = 0; k < 3; k++)
+        for (int a = 0; a < 3; a++)
+            f.v[3 * tv[k] + a] = (float)k * (a == 2 ? 0.75f : 1.0f);
+    CHECK_OK(isect_scene_refit(s));
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.invalid_primitive_count == 1);
+    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    for (int e = 10; e <= 22; e += 12) {
+        f.v[3 * 18 + 2] = 1.5f + ldexpf(1.0f, -e);
+        CHECK_OK(isect_scene_refit(s));
+        CHECK_OK(isect_scene_get_stats(s, &st));
+        CHECK(st.invalid_primitive_count == 0);
+        CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+        check_valid(s, "nearly collinear");
+    }
+    for (int k = 0; k < 3; k++)
+        memcpy(&f.v[3 * tv[k]], keep3[k], sizeof keep3[k]);
+    CHECK_OK(isect_scene_refit(s));
+    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
     isect_scene_release(s);
     free(f.v);
     free(f.idx);
