@@ -390,6 +390,28 @@ static void test_states(void)
     CHECK(st.accel == ISECT_ACCEL_SCAN);
     CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
     isect_scene_release(s);
+    /* a scene whose root is a leaf: two triangles and a sphere, moved */
+    {
+        float v[12] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0.5f};
+        const uint32_t ix[6] = {0, 1, 2, 1, 3, 2};
+        float sp[4] = {0.5f, 0.5f, 2, 0.25f};
+        CHECK_OK(isect_scene_create(&s));
+        CHECK_OK(isect_scene_add_triangles(s, v, 4, 0, ix, 2, ISECT_BUFFER_SHARED, NULL));
+        CHECK_OK(isect_scene_add_spheres(s, sp, 1, 0, ISECT_BUFFER_SHARED, NULL));
+        CHECK_OK(isect_scene_commit(s, NULL));
+        CHECK(s->wide && (s->wide->root & ISECT_CHILD_LEAF));
+        for (int k = 0; k < 12; k++)
+            v[k] = 3.0f * v[k] + 1.0f;
+        sp[2] = -2.0f;
+        CHECK_OK(isect_scene_refit(s));
+        check_valid(s, "a leaf root");
+        const isect_ray down = {{2, 2, 9}, 0, {0, 0, -1}, INFINITY}, up = {{0.5f, 0.5f, -9}, 0, {0, 0, 1}, INFINITY};
+        CHECK_OK(isect_intersect1(s, &down, &h));
+        CHECK(h.geom_id == 0 && h.prim_id == 0 && h.t == 8.0f);
+        CHECK_OK(isect_intersect1(s, &up, &h));
+        CHECK(h.geom_id == 1 && fabsf(h.t - 6.75f) < 1e-4f);
+        isect_scene_release(s);
+    }
     /* an empty scene refits */
     CHECK_OK(isect_scene_create(&s));
     CHECK_OK(isect_scene_commit(s, NULL));
