@@ -348,6 +348,42 @@ static void test_validity_changes(void)
     free(f.idx);
 }
 
+/* The refit's float filter for a nonzero area (refit.c) against the exact
+ * test, at every magnitude: corners 2^e (1, 3, 5), 2^e (2, 4, 7),
+ * 2^e (3, 5, 9) are exactly collinear (invalid) for any e down to the
+ * subnormals, and with the last z raised by 2^(e-20) they are not (valid).
+ * Each case is the only triangle of its scene that changes, so a lane
+ * wrongly cleared would keep the scene's tree (no rebuild) and count it
+ * valid. */
+static void test_area_filter(void)
+{
+    for (int e = -149; e <= 100; e += 7) {
+        for (int nearly = 0; nearly < 2; nearly++) {
+            if (nearly && e - 20 < -149)
+                continue;
+            const float u = ldexpf(1.0f, e);
+            float v[18] = {0, 0, 0, 1, 0, 0, 0, 1, 0, /* the case, valid at the commit */
+                           5, 5, 5, 6, 5, 5, 5, 6, 5}; /* a bystander */
+            const uint32_t ix[6] = {0, 1, 2, 3, 4, 5};
+            isect_scene *s;
+            CHECK_OK(isect_scene_create(&s));
+            CHECK_OK(isect_scene_add_triangles(s, v, 6, 0, ix, 2, ISECT_BUFFER_SHARED, NULL));
+            CHECK_OK(isect_scene_commit(s, NULL));
+            const float q[9] = {u * 1, u * 3, u * 5, u * 2, u * 4, u * 7, u * 3, u * 5, u * 9};
+            memcpy(v, q, sizeof q);
+            if (nearly)
+                v[8] = u * 9 + ldexpf(1.0f, e - 20);
+            CHECK_OK(isect_scene_refit(s));
+            isect_scene_stats st;
+            CHECK_OK(isect_scene_get_stats(s, &st));
+            CHECK_MSG(st.invalid_primitive_count == (nearly ? 0u : 1u), "2^%d, %s: %zu invalid", e,
+                      nearly ? "nearly collinear" : "collinear", st.invalid_primitive_count);
+            check_valid(s, "area filter");
+            isect_scene_release(s);
+        }
+    }
+}
+
 static void test_states(void)
 {
     tu_rng rng;
@@ -463,6 +499,7 @@ int main(void)
 {
     test_frames();
     test_validity_changes();
+    test_area_filter();
     test_states();
     test_out_of_memory();
     return tu_finish("test_refit");
