@@ -101,7 +101,7 @@ static inline __m128 select_ps(__m128 mask, __m128 a, __m128 b)
 }
 
 /* the lanes of the 4-bit set i */
-static const uint32_t lane_masks[16][4] __attribute__((aligned(16))) = {
+static _Alignas(16) const uint32_t lane_masks[16][4] = {
 #define M(i) {(i) & 1 ? ~0u : 0, (i) & 2 ? ~0u : 0, (i) & 4 ? ~0u : 0, (i) & 8 ? ~0u : 0}
     M(0), M(1), M(2), M(3), M(4), M(5), M(6), M(7), M(8), M(9), M(10), M(11), M(12), M(13), M(14), M(15),
 #undef M

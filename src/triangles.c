@@ -310,7 +310,10 @@ static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, ise
 /* A refit's view of triangle prim (refit.c): its validity by the tests of
  * the bounds pass above, and when valid its corners into c, its exact box
  * and its padded box merged into acc, and its largest |coordinate| into
- * acc->max_abs; the same float operations as triangle_ref. */
+ * acc->max_abs; the same float operations as triangle_ref.  (refit.c's SSE2
+ * pass does all this four lanes at a time and asks this only for the
+ * validity of a lane its area filter cannot clear; without SSE2 it calls
+ * this for every lane.) */
 bool isect__triangle_refit(const isect_geometry *g, uint32_t prim, float c[3][3], isect_refit_acc *acc)
 {
 #if defined(__SSE2__)
