@@ -29,6 +29,8 @@ add_library(isect_objects OBJECT ${ISECT_LIB_SOURCES})
 # calls them only on a CPU that has it.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/wide_avx2.c PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+  # (without FMA: the refit's float area filter counts its roundings)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/refit_avx2.c PROPERTIES COMPILE_OPTIONS "-mavx2")
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/wide_avx512.c PROPERTIES
     COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mfma")
 endif()

@@ -50,6 +50,7 @@ typedef struct refit_job {
     isect_scene *s;
     isect_wide_bvh *w;
     bool all_triangles; /* no geometry of another kind: a lane in use is a triangle */
+    bool avx2;          /* the block passes of refit_avx2.c */
     size_t chunk;
     /* per chunk: exact bounds of its valid primitives, largest triangle
      * coordinate, and whether a primitive's validity changed */
@@ -239,6 +240,13 @@ static void refit_blocks(void *p, size_t begin, size_t end)
             hi[a] = _mm_set1_ps(-INFINITY);
         }
         bool changed = false;
+#if defined(__x86_64__) || defined(__i386__)
+        if (job->avx2) {
+            job->changed[c] = !isect__refit_blocks_avx2(s, job->all_triangles, w->blocks, b0, b1, job->lo[c],
+                                                        job->hi[c], &job->tri_max_abs[c]);
+            continue;
+        }
+#endif
         for (size_t b = b0; b < b1 && !changed; b++)
             changed = !refit_half(s, job->all_triangles, &w->blocks[b], 0, lo, hi, &m) ||
                       !refit_half(s, job->all_triangles, &w->blocks[b], 1, lo, hi, &m);
@@ -346,12 +354,18 @@ static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, fl
 /* Leaf child `ref` (aux its node's aux entry): its box into lo, hi, and
  * its spheres' and user primitives' exact bounds into slo, shi.  False
  * when one of those is no longer valid. */
-static bool leaf_box(const isect_scene *s, const isect_wide_bvh *w, uint32_t ref, uint32_t aux, float slo[3],
-                     float shi[3], float lo[3], float hi[3])
+static bool leaf_box(const isect_scene *s, const isect_wide_bvh *w, bool avx2, uint32_t ref, uint32_t aux,
+                     float slo[3], float shi[3], float lo[3], float hi[3])
 {
     const isect_block8 *bl = &w->blocks[ref & ~ISECT_CHILD_LEAF];
     const uint32_t tb = aux & 0xFFu, gb = (aux >> 8) & 0xFFu;
-    tri_lanes_box(bl, ISECT_AUX_LANE(aux), ISECT_AUX_NTRI(aux), lo, hi);
+#if defined(__x86_64__) || defined(__i386__)
+    if (avx2)
+        isect__refit_tri_box_avx2(bl, ISECT_AUX_LANE(aux), ISECT_AUX_NTRI(aux), lo, hi);
+    else
+#endif
+        tri_lanes_box(bl, ISECT_AUX_LANE(aux), ISECT_AUX_NTRI(aux), lo, hi);
+    (void)avx2;
     for (uint32_t j = 0; j < gb * ISECT_WIDE; j++) {
         const isect_block8 *b = &bl[tb + j / ISECT_WIDE];
         const int l = (int)(j % ISECT_WIDE);
@@ -391,7 +405,7 @@ static void refit_leaf_children(void *p, size_t begin, size_t end)
                 if (ref == ISECT_CHILD_EMPTY || !(ref & ISECT_CHILD_LEAF))
                     continue;
                 float lo[3], hi[3];
-                if (!leaf_box(job->s, w, ref, node->aux[i], slo, shi, lo, hi)) {
+                if (!leaf_box(job->s, w, job->avx2, ref, node->aux[i], slo, shi, lo, hi)) {
                     changed = true;
                     break;
                 }
@@ -444,6 +458,7 @@ void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
     refit_job job_storage, *job = &job_storage; /* ~1.6 KB */
     job->s = s;
     job->w = w;
+    job->avx2 = s->kernel == &isect__wide_kernel_avx2 || s->kernel == &isect__wide_kernel_avx512;
     job->all_triangles = true;
     for (uint32_t gi = 0; gi < s->geom_count; gi++)
         job->all_triangles &= s->geoms[gi].kind == ISECT_GEOM_TRIANGLES;
@@ -474,7 +489,7 @@ void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
     float rlo[3], rhi[3];
     empty_box(rlo, rhi);
     if (w->root != ISECT_CHILD_EMPTY && (w->root & ISECT_CHILD_LEAF))
-        *changed |= !leaf_box(s, w, w->root, w->root_aux, lo, hi, rlo, rhi);
+        *changed |= !leaf_box(s, w, job->avx2, w->root, w->root_aux, lo, hi, rlo, rhi);
     if (*changed)
         return;
     /* 4: the inner children, children before parents */

@@ -155,7 +155,10 @@ static long compare_with_scan(const isect_scene *s, frame_scene *f, tu_rng *rng,
              * ulps outside a triangle's exact box, which the padded boxes
              * must still hold (triangles.c) */
             r.org[2] = (float)((int)(i % 7) - 3) * 0x1p-22f;
-            r.dir[2] = tu_range(rng, -1e-3f, 1e-3f);
+            /* half of them so nearly parallel that the SIMD kernels take
+             * their exact box test (|1/d| >= 1e18), whose relative margins
+             * do not cover the hair: only the padding does */
+            r.dir[2] = i % 2 ? tu_range(rng, -1e-3f, 1e-3f) : (i % 4 ? 1e-20f : -1e-20f);
             r.tmin = i % 4 ? 0.0f : -1.0f;
         }
         isect_hit a, b;
@@ -357,6 +360,11 @@ static void test_validity_changes(void)
  * valid. */
 static void test_area_filter(void)
 {
+    /* every kernel: the refit's block passes follow it (SSE2 four lanes at
+     * a time with the scalar kernel, AVX2 eight with the SIMD ones) */
+    const isect_wide_kernel *const *kernels = isect__wide_kernels_available();
+    for (int kv = 0; kernels[kv]; kv++) {
+    setenv("ISECT_KERNEL", kernels[kv]->name, 1);
     for (int e = -149; e <= 100; e += 7) {
         for (int nearly = 0; nearly < 2; nearly++) {
             if (nearly && e - 20 < -149)
@@ -376,12 +384,14 @@ static void test_area_filter(void)
             CHECK_OK(isect_scene_refit(s));
             isect_scene_stats st;
             CHECK_OK(isect_scene_get_stats(s, &st));
-            CHECK_MSG(st.invalid_primitive_count == (nearly ? 0u : 1u), "2^%d, %s: %zu invalid", e,
-                      nearly ? "nearly collinear" : "collinear", st.invalid_primitive_count);
+            CHECK_MSG(st.invalid_primitive_count == (nearly ? 0u : 1u), "%s, 2^%d, %s: %zu invalid",
+                      kernels[kv]->name, e, nearly ? "nearly collinear" : "collinear", st.invalid_primitive_count);
             check_valid(s, "area filter");
             isect_scene_release(s);
         }
     }
+    }
+    unsetenv("ISECT_KERNEL");
 }
 
 static void test_states(void)
