@@ -51,6 +51,7 @@ typedef struct refit_job {
     isect_wide_bvh *w;
     bool all_triangles; /* no geometry of another kind: a lane in use is a triangle */
     bool avx2;          /* the block passes of refit_avx2.c */
+    bool pieces;        /* spatial splits cut some triangles: phase 0 */
     size_t chunk;
     /* per chunk: exact bounds of its valid primitives, largest triangle
      * coordinate, and whether a primitive's validity changed */
@@ -351,11 +352,96 @@ static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, fl
 }
 #endif
 
+/*
+ * Phase 0, for trees with spatial splits.  A cut triangle's reference
+ * stands for a piece of it, a fixed region R of its barycentric
+ * coordinates, and the leaf's box B holds that piece (padded); a point
+ * x(b) = sum b_i v_i of the piece moves to x(b) + sum b_i d_i, d_i its
+ * corners' displacements, which lies in the box of the d_i.  So the piece,
+ * moved, is inside B grown by [min d, max d] over the leaf's corners, and
+ * padded for the new corners (isect__pad_triangle_box's 2^-21 of the
+ * largest coordinate; the old padding stays inside B, so the padding adds
+ * up over refits, by a relative 2^-21 each).  Phase 3 intersects that box
+ * with the union of the whole triangles' padded boxes.  Without this, every
+ * piece's box would become its whole triangle's (Crytek Sponza's default
+ * tree traced at 0.36x after a refit with nothing moved).  lo, hi: B in,
+ * the grown box out, in float rounded outwards (the sums in double, with a
+ * relative 2^-50 for their roundings).  False for a bad shared index.
+ */
+static bool moved_box(const isect_scene *s, const isect_wide_bvh *w, uint32_t ref, uint32_t aux, float lo[3],
+                      float hi[3])
+{
+    const isect_block8 *bl = &w->blocks[ref & ~ISECT_CHILD_LEAF];
+    const uint32_t lane = ISECT_AUX_LANE(aux), nt = ISECT_AUX_NTRI(aux);
+    double dlo[3] = {INFINITY, INFINITY, INFINITY}, dhi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    float m = 0.0f;
+    for (uint32_t i = 0; i < nt; i++) {
+        const isect_block8 *b = &bl[(lane + i) / ISECT_WIDE];
+        const int l = (int)((lane + i) % ISECT_WIDE);
+        const isect_geometry *g = &s->geoms[b->geom_id[l]];
+        const uint32_t *ix = isect__triangle(g, b->prim_id[l]);
+        if (ix[0] >= g->vertex_count || ix[1] >= g->vertex_count || ix[2] >= g->vertex_count)
+            return false;
+        for (int k = 0; k < 3; k++) {
+            const float *v = isect__vertex(g, ix[k]);
+            for (int a = 0; a < 3; a++) {
+                /* (a NaN is ignored here; phase 1 finds the triangle invalid) */
+                const double d = (double)v[a] - (double)b->v[k][a][l];
+                dlo[a] = d < dlo[a] ? d : dlo[a];
+                dhi[a] = d > dhi[a] ? d : dhi[a];
+                m = fabsf(v[a]) > m ? fabsf(v[a]) : m;
+            }
+        }
+    }
+    if (!nt)
+        return true;
+    const double pad = (double)(m * 0x1p-21f);
+    for (int a = 0; a < 3; a++) {
+        double x = (double)lo[a] + dlo[a] - pad;
+        x -= (fabs((double)lo[a]) + fabs(dlo[a]) + pad) * 0x1p-50;
+        float f = (float)x;
+        lo[a] = (double)f > x ? nextafterf(f, -INFINITY) : f;
+        x = (double)hi[a] + dhi[a] + pad;
+        x += (fabs((double)hi[a]) + fabs(dhi[a]) + pad) * 0x1p-50;
+        f = (float)x;
+        hi[a] = (double)f < x ? nextafterf(f, INFINITY) : f;
+    }
+    return true;
+}
+
+/* Phase 0 on the nodes of chunks [begin, end): each leaf slot's box moved
+ * with its triangles (moved_box). */
+static void refit_motion(void *p, size_t begin, size_t end)
+{
+    refit_job *job = p;
+    isect_wide_bvh *w = job->w;
+    for (size_t c = begin; c < end; c++) {
+        const size_t n0 = c * job->chunk;
+        const size_t n1 = w->node_count - n0 < job->chunk ? w->node_count : n0 + job->chunk;
+        bool changed = false;
+        for (size_t n = n0; n < n1 && !changed; n++) {
+            isect_node8 *node = &w->nodes[n];
+            for (int i = 0; i < ISECT_WIDE && !changed; i++) {
+                const uint32_t ref = node->child[i];
+                if (ref == ISECT_CHILD_EMPTY || !(ref & ISECT_CHILD_LEAF))
+                    continue;
+                float lo[3] = {node->lo_x[i], node->lo_y[i], node->lo_z[i]};
+                float hi[3] = {node->hi_x[i], node->hi_y[i], node->hi_z[i]};
+                changed = !moved_box(job->s, w, ref, node->aux[i], lo, hi);
+                node->lo_x[i] = lo[0], node->lo_y[i] = lo[1], node->lo_z[i] = lo[2];
+                node->hi_x[i] = hi[0], node->hi_y[i] = hi[1], node->hi_z[i] = hi[2];
+            }
+        }
+        job->changed[c] = changed;
+    }
+}
+
 /* Leaf child `ref` (aux its node's aux entry): its box into lo, hi, and
- * its spheres' and user primitives' exact bounds into slo, shi.  False
- * when one of those is no longer valid. */
+ * its spheres' and user primitives' exact bounds into slo, shi.  clip (a
+ * tree with spatial splits: phase 0's box, lo then hi) bounds its
+ * triangles' pieces.  False when one of those is no longer valid. */
 static bool leaf_box(const isect_scene *s, const isect_wide_bvh *w, bool avx2, uint32_t ref, uint32_t aux,
-                     float slo[3], float shi[3], float lo[3], float hi[3])
+                     const float *clip, float slo[3], float shi[3], float lo[3], float hi[3])
 {
     const isect_block8 *bl = &w->blocks[ref & ~ISECT_CHILD_LEAF];
     const uint32_t tb = aux & 0xFFu, gb = (aux >> 8) & 0xFFu;
@@ -366,6 +452,11 @@ static bool leaf_box(const isect_scene *s, const isect_wide_bvh *w, bool avx2, u
 #endif
         tri_lanes_box(bl, ISECT_AUX_LANE(aux), ISECT_AUX_NTRI(aux), lo, hi);
     (void)avx2;
+    if (clip && ISECT_AUX_NTRI(aux))
+        for (int a = 0; a < 3; a++) {
+            lo[a] = isect__maxf(lo[a], clip[a]);
+            hi[a] = isect__minf(hi[a], clip[3 + a]);
+        }
     for (uint32_t j = 0; j < gb * ISECT_WIDE; j++) {
         const isect_block8 *b = &bl[tb + j / ISECT_WIDE];
         const int l = (int)(j % ISECT_WIDE);
@@ -405,7 +496,10 @@ static void refit_leaf_children(void *p, size_t begin, size_t end)
                 if (ref == ISECT_CHILD_EMPTY || !(ref & ISECT_CHILD_LEAF))
                     continue;
                 float lo[3], hi[3];
-                if (!leaf_box(job->s, w, job->avx2, ref, node->aux[i], slo, shi, lo, hi)) {
+                const float clip[6] = {node->lo_x[i], node->lo_y[i], node->lo_z[i],
+                                       node->hi_x[i], node->hi_y[i], node->hi_z[i]};
+                if (!leaf_box(job->s, w, job->avx2, ref, node->aux[i], job->pieces ? clip : NULL, slo, shi, lo,
+                              hi)) {
                     changed = true;
                     break;
                 }
@@ -459,6 +553,7 @@ void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
     job->s = s;
     job->w = w;
     job->avx2 = s->kernel == &isect__wide_kernel_avx2 || s->kernel == &isect__wide_kernel_avx512;
+    job->pieces = s->stats.reference_count > s->prim_count - s->stats.invalid_primitive_count;
     job->all_triangles = true;
     for (uint32_t gi = 0; gi < s->geom_count; gi++)
         job->all_triangles &= s->geoms[gi].kind == ISECT_GEOM_TRIANGLES;
@@ -466,6 +561,19 @@ void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
     float lo[3], hi[3], m = 0.0f;
     empty_box(lo, hi);
 
+    /* 0: with spatial splits, the leaves' boxes moved with their corners
+     * (before phase 1 overwrites the old ones) */
+    float rclip[6] = {w->root_lo[0], w->root_lo[1], w->root_lo[2], w->root_hi[0], w->root_hi[1], w->root_hi[2]};
+    if (job->pieces) {
+        const size_t n = chunk_count(w->node_count, &job->chunk);
+        isect__parallel_for(n, 1, threads, refit_motion, job);
+        for (size_t c = 0; c < n; c++)
+            *changed |= job->changed[c];
+        if (w->root != ISECT_CHILD_EMPTY && (w->root & ISECT_CHILD_LEAF))
+            *changed |= !moved_box(s, w, w->root, w->root_aux, rclip, rclip + 3);
+        if (*changed)
+            return;
+    }
     /* 1: the blocks */
     size_t chunks = chunk_count(w->block_count, &job->chunk);
     isect__parallel_for(chunks, 1, threads, refit_blocks, job);
@@ -489,7 +597,7 @@ void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
     float rlo[3], rhi[3];
     empty_box(rlo, rhi);
     if (w->root != ISECT_CHILD_EMPTY && (w->root & ISECT_CHILD_LEAF))
-        *changed |= !leaf_box(s, w, job->avx2, w->root, w->root_aux, lo, hi, rlo, rhi);
+        *changed |= !leaf_box(s, w, job->avx2, w->root, w->root_aux, job->pieces ? rclip : NULL, lo, hi, rlo, rhi);
     if (*changed)
         return;
     /* 4: the inner children, children before parents */
