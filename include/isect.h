@@ -278,11 +278,11 @@ ISECT_API isect_status isect_scene_rebuild(isect_scene *scene, const isect_build
  * the scan's whatever the motion.  But the tree was grouped for the
  * positions it was built at, so queries slow down as the geometry moves
  * away from them: rebuild now and then (every few frames, or when the
- * motion is large).  Build scenes you refit without spatial splits
- * (ISECT_BUILD_FAST, or split_budget < 0): a refit bounds each of a split
- * triangle's references by the whole triangle, which on a scene with big
- * triangles makes the refitted tree much slower even before anything
- * moves (Crytek Sponza's default tree: 0.36x).  Where a refit cannot keep
+ * motion is large).  A tree with spatial splits (ISECT_BUILD_HIGH, and
+ * ISECT_BUILD_DEFAULT on scenes with big triangles) keeps the pieces its
+ * cut triangles were split into tight as they move, which makes its
+ * refit about twice as slow as one without them (Crytek Sponza's default
+ * tree: BENCHMARKS.md, "Refit").  Where a refit cannot keep
  * the tree it rebuilds the scene with its last options instead: when a
  * primitive has become valid or invalid (a triangle collapsed to a line,
  * or one that was degenerate no longer is; a NaN vertex), on the scan,

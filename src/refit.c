@@ -7,6 +7,8 @@
  * the leaves' lanes stay; every triangle lane's corner copies are written
  * from the current vertices, and every box is recomputed bottom up:
  *
+ *   0. with spatial splits only (parallel): each leaf's box moved with its
+ *      corners, for its cut triangles' pieces (moved_box);
  *   1. the blocks (parallel): each triangle lane's indices and validity
  *      checked (the commit's tests) and its corners copied from the
  *      vertices; the scene's exact bounds and largest coordinate;
@@ -16,8 +18,8 @@
  *      a shared index out of range, which the rebuild reports);
  *   3. the nodes' leaf children (parallel): the union of the leaf's
  *      triangles' padded boxes (the boxes a build starts from, triangles.c),
- *      from the corners phase 1 wrote, and of its spheres' and user
- *      primitives' bounds;
+ *      from the corners phase 1 wrote (with spatial splits: intersected with
+ *      phase 0's box), and of its spheres' and user primitives' bounds;
  *   4. the nodes' inner children, from the last node to the first: the
  *      collapse numbers a node before its children (wide_build.c, emit), so
  *      a child's boxes are final when its parent reads them.
@@ -28,10 +30,10 @@
  *
  * The answers stay exactly the scan's (docs/architecture.md, "Why the BVH
  * answers exactly what the scan answers"): every leaf box holds the padded
- * box of each of its triangles whole (a spatial split's clipped reference
- * becomes the whole triangle again, a larger box), every child box is the
- * union of its children's, and the per-scene constants the kernels'
- * margins use (max_abs, leaf_sz_limit) are computed again.  What degrades
+ * box of each of its triangles whole or, with spatial splits, the padded
+ * pieces of them it stands for, every child box is the union of its
+ * children's, and the per-scene constants the kernels' margins use
+ * (max_abs, leaf_sz_limit) are computed again.  What degrades
  * is the tree's quality: boxes grow with the motion, and the tree's
  * grouping, made for the old positions, may no longer fit.
  */
