@@ -6,8 +6,8 @@
  *
  *   refit_quality SCENE [QUALITY [THREADS [RAYS]]]
  *
- * QUALITY default, default-nosplit (split_budget -1: no spatial splits) or
- * fast (the commit's and the rebuild's), THREADS for
+ * QUALITY default, default-nosplit (split_budget -1: no spatial splits),
+ * fast or high (the commit's and the rebuild's), THREADS for
  * the builds (the traces run on one), RAYS how many (default 200000).  The
  * wave moves every vertex along y by A * D * sin(2 pi x / (D / 4)), D the
  * rest box's diagonal, A = 0, 0.001, 0.003, 0.01, 0.03, 0.1.  The rays run
@@ -86,17 +86,19 @@ static double trace_ms(const isect_scene *s, const isect_ray *rays, isect_hit *h
 int main(int argc, char **argv)
 {
     if (argc < 2 || argc > 5) {
-        fprintf(stderr, "usage: refit_quality SCENE [default|fast [THREADS [RAYS]]]\n");
+        fprintf(stderr, "usage: refit_quality SCENE [default|default-nosplit|fast|high [THREADS [RAYS]]]\n");
         return 2;
     }
     isect_build_options o;
     isect_build_options_init(&o);
     if (argc > 2 && !strcmp(argv[2], "fast")) {
         o.quality = ISECT_BUILD_FAST;
+    } else if (argc > 2 && !strcmp(argv[2], "high")) {
+        o.quality = ISECT_BUILD_HIGH;
     } else if (argc > 2 && !strcmp(argv[2], "default-nosplit")) {
         o.split_budget = -1.0f;
     } else if (argc > 2 && strcmp(argv[2], "default")) {
-        fprintf(stderr, "refit_quality: QUALITY is default, default-nosplit or fast\n");
+        fprintf(stderr, "refit_quality: QUALITY is default, default-nosplit, fast or high\n");
         return 2;
     }
     o.threads = argc > 3 ? (unsigned)atoi(argv[3]) : 0;
