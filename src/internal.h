@@ -162,13 +162,13 @@ bool isect__prim_bounds(const isect_geometry *g, uint32_t prim, float lo[3], flo
  * ulps of its largest coordinate, triangles.c explains why). */
 void isect__pad_triangle_box(float lo[3], float hi[3]);
 /* What a refit gathers over triangles (isect__triangle_refit): their exact
- * box, their padded boxes' union, their largest |coordinate| (lane 3 of the
- * boxes is scratch). */
+ * box, their padded boxes' union, their largest |coordinate|. */
 typedef struct isect_refit_acc {
-    float lo[4], hi[4];
-    float plo[4], phi[4];
+    float lo[3], hi[3];
+    float plo[3], phi[3];
     float max_abs;
 } isect_refit_acc;
+/* (acc NULL: only the validity, c unused) */
 bool isect__triangle_refit(const isect_geometry *g, uint32_t prim, float c[3][3], isect_refit_acc *acc);
 
 /* ------------------------------------------------------- prepared rays */

@@ -211,10 +211,8 @@ static bool refit_half(const isect_scene *s, bool all_triangles, isect_block8 *b
     const int clear = area_nonzero_ps(v[0], v[1], v[2]);
     for (int j = 0; j < 4; j++)
         if ((used >> j & 1) && !(clear >> j & 1)) {
-            isect_refit_acc scratch;
-            float corners[3][3];
             const int l = 4 * h + j;
-            if (!isect__triangle_refit(&s->geoms[b->geom_id[l]], b->prim_id[l], corners, &scratch))
+            if (!isect__triangle_refit(&s->geoms[b->geom_id[l]], b->prim_id[l], NULL, NULL))
                 return false;
         }
     const __m128 inf = _mm_set1_ps(INFINITY), sign = _mm_set1_ps(-0.0f);
@@ -305,7 +303,7 @@ static void refit_blocks(void *p, size_t begin, size_t end)
         const size_t b0 = c * job->chunk;
         const size_t b1 = w->block_count - b0 < job->chunk ? w->block_count : b0 + job->chunk;
         isect_refit_acc acc;
-        for (int k = 0; k < 4; k++) {
+        for (int k = 0; k < 3; k++) {
             acc.lo[k] = acc.plo[k] = INFINITY;
             acc.hi[k] = acc.phi[k] = -INFINITY;
         }

@@ -115,9 +115,7 @@ bool isect__refit_blocks_avx2(const isect_scene *s, bool all_triangles, isect_bl
         const int clear = area_nonzero8(v[0], v[1], v[2]);
         for (int l = 0; l < ISECT_WIDE && ok; l++)
             if ((used >> l & 1) && !(clear >> l & 1)) {
-                isect_refit_acc scratch;
-                float corners[3][3];
-                ok = isect__triangle_refit(&s->geoms[b->geom_id[l]], b->prim_id[l], corners, &scratch);
+                ok = isect__triangle_refit(&s->geoms[b->geom_id[l]], b->prim_id[l], NULL, NULL);
             }
         for (int a = 0; a < 3; a++) {
             const __m256 l3 = _mm256_min_ps(v[0][a], _mm256_min_ps(v[1][a], v[2][a]));

@@ -310,54 +310,32 @@ static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, ise
 /* A refit's view of triangle prim (refit.c): its validity by the tests of
  * the bounds pass above, and when valid its corners into c, its exact box
  * and its padded box merged into acc, and its largest |coordinate| into
- * acc->max_abs; the same float operations as triangle_ref.  (refit.c's SSE2
- * pass does all this four lanes at a time and asks this only for the
- * validity of a lane its area filter cannot clear; without SSE2 it calls
- * this for every lane.) */
+ * acc->max_abs: triangle_ref's tests and boxes.  acc NULL: only the
+ * validity (refit.c's SIMD passes do the rest several lanes at a time and
+ * ask this for the validity of a lane their area filter cannot clear;
+ * without SSE2 the refit calls this for every lane, with acc). */
 bool isect__triangle_refit(const isect_geometry *g, uint32_t prim, float c[3][3], isect_refit_acc *acc)
 {
-#if defined(__SSE2__)
-    const uint32_t *ix = isect__triangle(g, prim);
-    const float *p0 = isect__vertex(g, ix[0]), *p1 = isect__vertex(g, ix[1]), *p2 = isect__vertex(g, ix[2]);
-    const __m128 a = load_corner(p0), b = load_corner(p1), d = load_corner(p2);
-    const __m128 z = _mm_add_ps(_mm_add_ps(_mm_sub_ps(a, a), _mm_sub_ps(b, b)), _mm_sub_ps(d, d));
-    if (_mm_movemask_ps(_mm_cmpeq_ps(z, _mm_setzero_ps())) != 0xF || same_corner(a, b) || same_corner(b, d) ||
-        same_corner(d, a) || zero_area(p0, p1, p2))
+    isect_prim_ref r;
+    box_acc exact;
+    acc_init(&exact);
+    if (!triangle_ref(g, prim, true, &r, &exact))
         return false;
-    memcpy(c[0], p0, 3 * sizeof(float));
-    memcpy(c[1], p1, 3 * sizeof(float));
-    memcpy(c[2], p2, 3 * sizeof(float));
-    __m128 l = _mm_min_ps(a, _mm_min_ps(b, d)), h = _mm_max_ps(a, _mm_max_ps(b, d));
-    _mm_storeu_ps(acc->lo, _mm_min_ps(_mm_loadu_ps(acc->lo), l));
-    _mm_storeu_ps(acc->hi, _mm_max_ps(_mm_loadu_ps(acc->hi), h));
-    const __m128 sign = _mm_set1_ps(-0.0f);
-    __m128 m = _mm_max_ps(_mm_andnot_ps(sign, l), _mm_andnot_ps(sign, h)); /* lane 3: 0 */
-    m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));
-    m = _mm_max_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
-    _mm_store_ss(&acc->max_abs, _mm_max_ss(_mm_load_ss(&acc->max_abs), m));
-    const __m128 e = _mm_mul_ps(m, _mm_set1_ps(0x1p-21f));
-    _mm_storeu_ps(acc->plo, _mm_min_ps(_mm_loadu_ps(acc->plo), _mm_sub_ps(l, e)));
-    _mm_storeu_ps(acc->phi, _mm_max_ps(_mm_loadu_ps(acc->phi), _mm_add_ps(h, e)));
-    return true;
-#else
-    float lo[3], hi[3];
-    if (!isect__triangle_bounds(g, prim, lo, hi))
-        return false;
+    if (!acc)
+        return true; /* only the validity */
     const uint32_t *ix = isect__triangle(g, prim);
     for (int k = 0; k < 3; k++)
         memcpy(c[k], isect__vertex(g, ix[k]), 3 * sizeof(float));
+    float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    acc_merge_into(&exact, lo, hi);
     for (int k = 0; k < 3; k++) {
         acc->lo[k] = isect__minf(acc->lo[k], lo[k]);
         acc->hi[k] = isect__maxf(acc->hi[k], hi[k]);
         acc->max_abs = isect__maxf(acc->max_abs, isect__maxf(fabsf(lo[k]), fabsf(hi[k])));
-    }
-    isect__pad_triangle_box(lo, hi);
-    for (int k = 0; k < 3; k++) {
-        acc->plo[k] = isect__minf(acc->plo[k], lo[k]);
-        acc->phi[k] = isect__maxf(acc->phi[k], hi[k]);
+        acc->plo[k] = isect__minf(acc->plo[k], r.lo[k]);
+        acc->phi[k] = isect__maxf(acc->phi[k], r.hi[k]);
     }
     return true;
-#endif
 }
 
 size_t isect__triangle_refs(const isect_geometry *g, size_t begin, size_t end, bool check, bool pad,
