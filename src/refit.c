@@ -226,38 +226,27 @@ static bool refit_half(const isect_scene *s, bool all_triangles, isect_block8 *b
     return true;
 }
 
-/* Phase 1 on the blocks of chunks [begin, end). */
-static void refit_blocks(void *p, size_t begin, size_t end)
+/* Phase 1 on blocks [b0, b1), two halves each: false when a lane is no
+ * longer valid or has a bad shared index (the signature of refit_avx2.c's
+ * pass). */
+static bool blocks_pass(const isect_scene *s, bool all_triangles, isect_block8 *blocks, size_t b0, size_t b1,
+                        float out_lo[3], float out_hi[3], float *out_max_abs)
 {
-    refit_job *job = p;
-    const isect_scene *s = job->s;
-    isect_wide_bvh *w = job->w;
-    for (size_t c = begin; c < end; c++) {
-        const size_t b0 = c * job->chunk;
-        const size_t b1 = w->block_count - b0 < job->chunk ? w->block_count : b0 + job->chunk;
-        __m128 lo[3], hi[3], m = _mm_setzero_ps();
-        for (int a = 0; a < 3; a++) {
-            lo[a] = _mm_set1_ps(INFINITY);
-            hi[a] = _mm_set1_ps(-INFINITY);
-        }
-        bool changed = false;
-#if defined(__x86_64__) || defined(__i386__)
-        if (job->avx2) {
-            job->changed[c] = !isect__refit_blocks_avx2(s, job->all_triangles, w->blocks, b0, b1, job->lo[c],
-                                                        job->hi[c], &job->tri_max_abs[c]);
-            continue;
-        }
-#endif
-        for (size_t b = b0; b < b1 && !changed; b++)
-            changed = !refit_half(s, job->all_triangles, &w->blocks[b], 0, lo, hi, &m) ||
-                      !refit_half(s, job->all_triangles, &w->blocks[b], 1, lo, hi, &m);
-        for (int a = 0; a < 3; a++) {
-            job->lo[c][a] = hmin(lo[a]);
-            job->hi[c][a] = hmax(hi[a]);
-        }
-        job->tri_max_abs[c] = hmax(m);
-        job->changed[c] = changed;
+    __m128 lo[3], hi[3], m = _mm_setzero_ps();
+    for (int a = 0; a < 3; a++) {
+        lo[a] = _mm_set1_ps(INFINITY);
+        hi[a] = _mm_set1_ps(-INFINITY);
     }
+    bool ok = true;
+    for (size_t b = b0; b < b1 && ok; b++)
+        ok = refit_half(s, all_triangles, &blocks[b], 0, lo, hi, &m) &&
+             refit_half(s, all_triangles, &blocks[b], 1, lo, hi, &m);
+    for (int a = 0; a < 3; a++) {
+        out_lo[a] = hmin(lo[a]);
+        out_hi[a] = hmax(hi[a]);
+    }
+    *out_max_abs = hmax(m);
+    return ok;
 }
 
 /* The union of the padded boxes of the triangle lanes [lane, lane + nt)
@@ -293,45 +282,40 @@ static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, fl
     }
 }
 #else
-/* One lane at a time (isect__triangle_refit). */
-static void refit_blocks(void *p, size_t begin, size_t end)
+/* Phase 1 on blocks [b0, b1), one lane at a time (isect__triangle_refit). */
+static bool blocks_pass(const isect_scene *s, bool all_triangles, isect_block8 *blocks, size_t b0, size_t b1,
+                        float out_lo[3], float out_hi[3], float *out_max_abs)
 {
-    refit_job *job = p;
-    const isect_scene *s = job->s;
-    isect_wide_bvh *w = job->w;
-    for (size_t c = begin; c < end; c++) {
-        const size_t b0 = c * job->chunk;
-        const size_t b1 = w->block_count - b0 < job->chunk ? w->block_count : b0 + job->chunk;
-        isect_refit_acc acc;
-        for (int k = 0; k < 3; k++) {
-            acc.lo[k] = acc.plo[k] = INFINITY;
-            acc.hi[k] = acc.phi[k] = -INFINITY;
-        }
-        acc.max_abs = 0.0f;
-        bool changed = false;
-        for (size_t b = b0; b < b1 && !changed; b++) {
-            isect_block8 *bl = &w->blocks[b];
-            for (int l = 0; l < ISECT_WIDE && !changed; l++) {
-                if (!is_triangle_lane(s, bl, l))
-                    continue;
-                const isect_geometry *g = &s->geoms[bl->geom_id[l]];
-                const uint32_t *ix = isect__triangle(g, bl->prim_id[l]);
-                float c3[3][3];
-                /* (a bad shared index: the rebuild reports it) */
-                changed = ix[0] >= g->vertex_count || ix[1] >= g->vertex_count || ix[2] >= g->vertex_count ||
-                          !isect__triangle_refit(g, bl->prim_id[l], c3, &acc);
-                if (changed)
-                    break;
-                for (int k = 0; k < 3; k++)
-                    for (int a = 0; a < 3; a++)
-                        bl->v[k][a][l] = c3[k][a];
-            }
-        }
-        memcpy(job->lo[c], acc.lo, sizeof job->lo[c]);
-        memcpy(job->hi[c], acc.hi, sizeof job->hi[c]);
-        job->tri_max_abs[c] = acc.max_abs;
-        job->changed[c] = changed;
+    (void)all_triangles;
+    isect_refit_acc acc;
+    for (int k = 0; k < 3; k++) {
+        acc.lo[k] = acc.plo[k] = INFINITY;
+        acc.hi[k] = acc.phi[k] = -INFINITY;
     }
+    acc.max_abs = 0.0f;
+    bool ok = true;
+    for (size_t b = b0; b < b1 && ok; b++) {
+        isect_block8 *bl = &blocks[b];
+        for (int l = 0; l < ISECT_WIDE && ok; l++) {
+            if (!is_triangle_lane(s, bl, l))
+                continue;
+            const isect_geometry *g = &s->geoms[bl->geom_id[l]];
+            const uint32_t *ix = isect__triangle(g, bl->prim_id[l]);
+            float c3[3][3];
+            /* (a bad shared index: the rebuild reports it) */
+            ok = ix[0] < g->vertex_count && ix[1] < g->vertex_count && ix[2] < g->vertex_count &&
+                 isect__triangle_refit(g, bl->prim_id[l], c3, &acc);
+            if (!ok)
+                break;
+            for (int k = 0; k < 3; k++)
+                for (int a = 0; a < 3; a++)
+                    bl->v[k][a][l] = c3[k][a];
+        }
+    }
+    memcpy(out_lo, acc.lo, sizeof acc.lo);
+    memcpy(out_hi, acc.hi, sizeof acc.hi);
+    *out_max_abs = acc.max_abs;
+    return ok;
 }
 
 static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, float lo[3], float hi[3])
@@ -351,6 +335,25 @@ static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, fl
     }
 }
 #endif
+
+/* Phase 1 on the blocks of chunks [begin, end): AVX2 whole blocks, or
+ * blocks_pass. */
+static void refit_blocks(void *p, size_t begin, size_t end)
+{
+    refit_job *job = p;
+    isect_wide_bvh *w = job->w;
+    bool (*pass)(const isect_scene *, bool, isect_block8 *, size_t, size_t, float *, float *, float *) = blocks_pass;
+#if defined(__x86_64__) || defined(__i386__)
+    if (job->avx2)
+        pass = isect__refit_blocks_avx2;
+#endif
+    for (size_t c = begin; c < end; c++) {
+        const size_t b0 = c * job->chunk;
+        const size_t b1 = w->block_count - b0 < job->chunk ? w->block_count : b0 + job->chunk;
+        job->changed[c] = !pass(job->s, job->all_triangles, w->blocks, b0, b1, job->lo[c], job->hi[c],
+                                &job->tri_max_abs[c]);
+    }
+}
 
 /*
  * Phase 0, for trees with spatial splits.  A cut triangle's reference
