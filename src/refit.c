@@ -564,6 +564,8 @@ void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
     float lo[3], hi[3], m = 0.0f;
     empty_box(lo, hi);
 
+    if (w->sah_built < 0.0)
+        w->sah_built = isect__wide_sah(w); /* the boxes as built */
     /* 0: with spatial splits, the leaves' boxes moved with their corners
      * (before phase 1 overwrites the old ones) */
     float rclip[6] = {w->root_lo[0], w->root_lo[1], w->root_lo[2], w->root_hi[0], w->root_hi[1], w->root_hi[2]};

@@ -71,7 +71,9 @@ typedef struct isect_wide_bvh {
     float leaf_sz_limit;
 
     size_t max_depth;
-    /* isect__wide_sah when the collapse made the tree (a refit compares) */
+    /* isect__wide_sah of the tree as the collapse made it: negative until
+     * the first refit measures it, before changing any box (refits compare
+     * their trees' cost with it) */
     double sah_built;
 } isect_wide_bvh;
 

@@ -938,7 +938,7 @@ static isect_status wide_build(const isect_scene *s, const isect_bvh2_view *v, c
     w->tri_max_abs = c.tri_max_abs;
     bin_bounds(&c, v->root, w->root_lo, w->root_hi);
     isect__wide_set_limits(w);
-    w->sah_built = isect__wide_sah(w);
+    w->sah_built = -1.0; /* measured by the first refit, off the build's path */
     free_plan(&c);
     if (c.too_deep || c.too_big_leaf) {
         isect__wide_release(s, w);
