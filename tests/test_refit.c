@@ -115,6 +115,17 @@ static isect_status add_all(isect_scene *s, frame_scene *f, unsigned flags)
     return st;
 }
 
+/* A scene on f's shared buffers (made through al, when not NULL), committed
+ * with o (NULL: the defaults). */
+static isect_scene *shared_scene(frame_scene *f, const isect_allocator *al, const isect_build_options *o)
+{
+    isect_scene *s;
+    CHECK_OK(al ? isect_scene_create_with_allocator(al, &s) : isect_scene_create(&s));
+    CHECK_OK(add_all(s, f, ISECT_BUFFER_SHARED));
+    CHECK_OK(isect_scene_commit(s, o));
+    return s;
+}
+
 /* The scene's answers against the scan of copies of the current data: hits
  * bit for bit, occlusion equal, and the same bounds statistics.  Returns
  * the rays that differ. */
@@ -224,14 +235,11 @@ static void test_frames(void)
             make_scene(&f, 30, &rng);
             counting x = {0, false};
             const isect_allocator al = {counting_alloc, counting_release, &x};
-            isect_scene *s;
-            CHECK_OK(isect_scene_create_with_allocator(&al, &s));
-            CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
             isect_build_options o;
             isect_build_options_init(&o);
             o.quality = (isect_build_quality)q;
             o.threads = 1 + (unsigned)((v + q) % 2);
-            CHECK_OK(isect_scene_commit(s, &o));
+            isect_scene *s = shared_scene(&f, &al, &o);
             isect_scene_stats st0;
             CHECK_OK(isect_scene_get_stats(s, &st0));
             spatial += st0.reference_count > st0.primitive_count;
@@ -284,10 +292,7 @@ static void test_validity_changes(void)
     tu_seed(&rng, 12, 1);
     frame_scene f;
     make_scene(&f, 16, &rng);
-    isect_scene *s;
-    CHECK_OK(isect_scene_create(&s));
-    CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
-    CHECK_OK(isect_scene_commit(s, NULL));
+    isect_scene *s = shared_scene(&f, NULL, NULL);
     const long rays = (long)tu_scaled(1500);
     float keep[3], keep_sp = f.sp[4 * 3 + 3];
     memcpy(keep, &f.v[3 * 20], sizeof keep);
@@ -423,12 +428,10 @@ static void test_states(void)
     CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
     isect_scene_release(s);
     /* the scan: a refit is its rebuild */
-    CHECK_OK(isect_scene_create(&s));
-    CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
     isect_build_options o;
     isect_build_options_init(&o);
     o.accel = ISECT_ACCEL_SCAN;
-    CHECK_OK(isect_scene_commit(s, &o));
+    s = shared_scene(&f, NULL, &o);
     move(&f, 3);
     CHECK_OK(isect_scene_refit(s));
     isect_scene_stats st;
@@ -479,13 +482,10 @@ static void test_out_of_memory(void)
     make_scene(&f, 20, &rng);
     counting x = {0, false};
     const isect_allocator al = {counting_alloc, counting_release, &x};
-    isect_scene *s;
-    CHECK_OK(isect_scene_create_with_allocator(&al, &s));
-    CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
     isect_build_options o;
     isect_build_options_init(&o);
     o.threads = 2;
-    CHECK_OK(isect_scene_commit(s, &o));
+    isect_scene *s = shared_scene(&f, &al, &o);
     move(&f, 1);
     x.fail = true;
     CHECK_OK(isect_scene_refit(s));
