@@ -30,7 +30,8 @@
  * too, and each of those nodes may be cut spatially when the object split's
  * children overlap by a quarter of its surface area or more.  A sample of
  * about 4096 of its references (every 8th at least) estimates the gain
- * first; only past it are all of them binned, on every axis; a node whose
+ * first; only past it are all of them binned, on every axis (all counted,
+ * the pieces of every fourth binned in nodes of 8192 or more); a node whose
  * spatial split gains less than 3% tries none below it.  So scenes of small, evenly sized triangles (bunny, dragon)
  * bin no spatial split at all, and Crytek Sponza, whose floors and walls
  * cross every object split, gets them in its top five levels (1.8% more
@@ -80,6 +81,9 @@
 #define SPATIAL_SAMPLE_MIN ((size_t)8192)
 #define SPATIAL_SAMPLE_STEP 8
 #define SPATIAL_SAMPLE_SIZE ((size_t)4096)
+/* past the estimate, nodes of at least SPATIAL_SAMPLE_MIN references bin
+ * the pieces of every SPATIAL_BOX_STEP-th reference (and count them all) */
+#define SPATIAL_BOX_STEP ((size_t)4)
 /* surface areas are computed in float when every extent of the node is at
  * most this (areas * counts stay far from FLT_MAX), otherwise in double */
 #define FLOAT_AREA_MAX 1e12f
@@ -766,6 +770,7 @@ typedef struct par_sbin_job {
     size_t begin, chunk;
     const isect_spatial_setup *ss;
     isect_spatial_bins *scratch;
+    size_t box_step;
 } par_sbin_job;
 
 static void par_sbin_range(void *ctx, size_t b, size_t e)
@@ -773,7 +778,7 @@ static void par_sbin_range(void *ctx, size_t b, size_t e)
     par_sbin_job *job = ctx;
     isect_spatial_bins *bins = job->scratch + b / job->chunk;
     isect__spatial_bins_clear(bins);
-    isect__spatial_bin(job->ss, job->refs, job->begin + b, job->begin + e, 1, bins);
+    isect__spatial_bin_sampled(job->ss, job->refs, job->begin + b, job->begin + e, job->begin, job->box_step, bins);
 }
 
 /* Whether node [begin, end) (box nb, at most cap references in its
@@ -824,16 +829,19 @@ static bool try_spatial(const build_ctx *ctx, const binset *bins, const bin_setu
          * its best axis, or its best two, in full lost the better split at
          * 2 of the top 6 nodes) */
     }
+    /* every reference counted, the pieces of a quarter of them binned in
+     * the big nodes (isect__spatial_bin_sampled) */
+    const size_t box_step = n >= SPATIAL_SAMPLE_MIN ? SPATIAL_BOX_STEP : 1;
     if (parallel && ctx->par_sbins && n >= PAR_BIN_MIN && ctx->threads > 1) {
         const size_t chunk = par_bin_chunk(n, ctx->threads), chunks = (n + chunk - 1) / chunk;
-        par_sbin_job pj = {ctx->refs, begin, chunk, &ss, ctx->par_sbins};
+        par_sbin_job pj = {ctx->refs, begin, chunk, &ss, ctx->par_sbins, box_step};
         isect__parallel_for(n, chunk, ctx->threads, par_sbin_range, &pj);
         isect__spatial_bins_clear(&sb);
         for (size_t c = 0; c < chunks; c++)
             isect__spatial_bins_merge(&sb, &ctx->par_sbins[c]);
     } else {
         isect__spatial_bins_clear(&sb);
-        isect__spatial_bin(&ss, ctx->refs, begin, end, 1, &sb);
+        isect__spatial_bin_sampled(&ss, ctx->refs, begin, end, begin, box_step, &sb);
     }
     const isect_spatial_split ssp = isect__spatial_sweep(&ss, &sb);
     sp->spatial_poor = !(ssp.cost * SPATIAL_POOR_GAIN <= best->cost);

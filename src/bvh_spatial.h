@@ -61,6 +61,10 @@ void isect__spatial_bins_merge(isect_spatial_bins *dst, const isect_spatial_bins
 /* grow b by refs[begin], refs[begin + step], ... before refs[end] */
 void isect__spatial_bin(const isect_spatial_setup *ss, const isect_prim_ref *refs, size_t begin, size_t end,
                         size_t step, isect_spatial_bins *b);
+/* grow b by refs[begin, end): the counts of every one, the boxes of those
+ * at first + k box_step (triangles-only scenes; otherwise every box) */
+void isect__spatial_bin_sampled(const isect_spatial_setup *ss, const isect_prim_ref *refs, size_t begin, size_t end,
+                                size_t first, size_t box_step, isect_spatial_bins *b);
 /* the cheapest plane over the active axes (the first on ties) */
 isect_spatial_split isect__spatial_sweep(const isect_spatial_setup *ss, const isect_spatial_bins *b);
 /* Splitting node refs[0, n) by sp, in place, in two steps.  First the

@@ -16,6 +16,7 @@
  */
 #define _POSIX_C_SOURCE 200809L /* setenv */
 #include "test_bvh_common.h"
+#include "bvh_spatial.h"
 #include "wide.h"
 
 
@@ -663,6 +664,76 @@ static size_t check_default(const char *name, const tscene *t, const isect_ray *
     return refs;
 }
 
+/* isect__spatial_bin_sampled (the top nodes' full binning, the pieces of
+ * every fourth reference) against isect__spatial_bin's full binning: the
+ * same counts, each slab's box inside the full one's, and the same bins
+ * however the references are cut into chunks (the parallel binning's, of
+ * any length), so the tree cannot depend on the thread count */
+static void test_sampled_binning(tu_rng *rng)
+{
+    tscene t = {0};
+    ts_building(&t, rng, tu_scaled(6000));
+    isect_build_options o = default_opts(-1.0f, 1); /* (the commit only sets up the geometries) */
+    isect_scene *s = ts_build(&t, &o);
+    size_t n = 0;
+    for (uint32_t gi = 0; gi < s->geom_count; gi++)
+        n += s->geoms[gi].prim_count;
+    isect_prim_ref *refs = malloc(n * sizeof *refs);
+    float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    size_t m = 0;
+    for (uint32_t gi = 0; gi < s->geom_count; gi++) {
+        const isect_geometry *g = &s->geoms[gi];
+        isect__triangle_refs(g, 0, g->prim_count, false, true, refs, lo, hi, NULL);
+        for (size_t i = 0; i < g->prim_count; i++)
+            if (refs[g->prim_offset + i].geom_id != ISECT_INVALID_ID)
+                refs[m++] = refs[g->prim_offset + i];
+    }
+    bbox nb;
+    memcpy(nb.lo, lo, sizeof lo);
+    memcpy(nb.hi, hi, sizeof hi);
+    isect_spatial_setup ss;
+    CHECK(isect__spatial_setup(s, true, &nb, &ss));
+    isect_spatial_bins *full = malloc(sizeof *full), *one = malloc(sizeof *one), *sum = malloc(sizeof *sum),
+                       *part = malloc(sizeof *part);
+    for (int trial = 0; trial < 8; trial++) {
+        /* a node [begin, end) of the array, binned whole and in chunks */
+        const size_t begin = tu_next(rng) % (m / 4), end = m - tu_next(rng) % (m / 4);
+        isect__spatial_bins_clear(full);
+        isect__spatial_bin(&ss, refs, begin, end, 1, full);
+        isect__spatial_bins_clear(one);
+        isect__spatial_bin_sampled(&ss, refs, begin, end, begin, 4, one);
+        isect__spatial_bins_clear(sum);
+        for (size_t c = begin; c < end;) {
+            const size_t len = 1 + tu_next(rng) % 3000, e = end - c < len ? end : c + len;
+            isect__spatial_bins_clear(part);
+            isect__spatial_bin_sampled(&ss, refs, c, e, begin, 4, part);
+            isect__spatial_bins_merge(sum, part);
+            c = e;
+        }
+        size_t boxed = 0, slabs = 0;
+        for (int a = 0; a < 3; a++)
+            for (unsigned k = 0; k < ISECT_SPATIAL_BINS; k++) {
+                const isect_spatial_bin *f = &full->bin[a][k], *q = &one->bin[a][k], *u = &sum->bin[a][k];
+                CHECK_MSG(q->enter == f->enter && q->exit == f->exit, "axis %d slab %u: counts %u %u, full %u %u", a,
+                          k, q->enter, q->exit, f->enter, f->exit);
+                CHECK_MSG(!memcmp(q, u, offsetof(isect_spatial_bin, pad)), "axis %d slab %u: chunks change the bin",
+                          a, k);
+                float flo[4], fhi[4], qlo[4], qhi[4];
+                v4_store(flo, f->lo), v4_store(fhi, f->hi), v4_store(qlo, q->lo), v4_store(qhi, q->hi);
+                for (int d = 0; d < 3; d++)
+                    CHECK(!(qlo[d] <= qhi[d]) || (qlo[d] >= flo[d] && qhi[d] <= fhi[d]));
+                slabs += flo[0] <= fhi[0];
+                boxed += qlo[0] <= qhi[0];
+            }
+        /* (a quarter of a few thousand references leaves few slabs empty) */
+        CHECK_MSG(slabs > 0 && boxed * 10 >= slabs * 9, "%zu of %zu slabs have a box", boxed, slabs);
+    }
+    free(full), free(one), free(sum), free(part);
+    free(refs);
+    isect_scene_release(s);
+    ts_free(&t);
+}
+
 static void test_default_spatial(tu_rng *rng)
 {
     const size_t nrays = tu_scaled(4000);
@@ -757,6 +828,7 @@ int main(void)
     unsetenv("ISECT_SBVH_BINNED_BELOW");
     test_scenes(&rng, false);
     test_large_handoff(&rng);
+    test_sampled_binning(&rng);
     test_default_spatial(&rng);
     test_sponza(&rng);
     return tu_finish("test_sbvh");
