@@ -15,7 +15,7 @@ import sys
 
 def main():
     if len(sys.argv) != 4:
-        sys.exit(__doc__.strip().splitlines()[2].strip())
+        sys.exit('usage: split_hits.py RAYS HITS OUT_PREFIX')
     rays_path, hits_path, prefix = sys.argv[1:]
     rays = open(rays_path, 'rb').read()
     hits = open(hits_path, 'rb').read()
