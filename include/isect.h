@@ -274,15 +274,18 @@ ISECT_API isect_status isect_scene_rebuild(isect_scene *scene, const isect_build
  * tree's structure: the leaves' triangle copies are written again and every
  * box is recomputed bottom up (Embree's RTC_BUILD_QUALITY_REFIT).  For
  * deforming meshes whose vertices move in their shared buffers: much
- * faster than a rebuild, allocates nothing, and the answers stay exactly
- * the scan's whatever the motion.  But the tree was grouped for the
- * positions it was built at, so queries slow down as the geometry moves
- * away from them: rebuild now and then (every few frames, or when the
- * motion is large).  A tree with spatial splits (ISECT_BUILD_HIGH, and
- * ISECT_BUILD_DEFAULT on scenes with big triangles) keeps the pieces its
- * cut triangles were split into tight as they move, which makes its
- * refit about twice as slow as one without them (Crytek Sponza's default
- * tree: BENCHMARKS.md, "Refit").  Where a refit cannot keep
+ * faster than a rebuild, and the answers stay exactly the scan's whatever
+ * the motion.  But the tree was grouped for the positions it was built
+ * at, so queries slow down as the geometry moves away from them: rebuild
+ * now and then (every few frames, or when the motion is large).  A tree
+ * with spatial splits (ISECT_BUILD_HIGH, and ISECT_BUILD_DEFAULT on scenes
+ * with big triangles) keeps the pieces its cut triangles were split into
+ * tight as they move, from a box of corner displacements per leaf block
+ * (24 bytes a block, allocated by its first refit and kept; without that
+ * memory the refit still succeeds, looser), which makes its refit up to
+ * 1.5x as slow as one without them (Crytek Sponza's default tree:
+ * BENCHMARKS.md, "Refit"); other refits allocate nothing but their
+ * threads.  Where a refit cannot keep
  * the tree it rebuilds the scene with its last options instead: when a
  * primitive has become valid or invalid (a triangle collapsed to a line,
  * or one that was degenerate no longer is; a NaN vertex), on the scan,
@@ -310,7 +313,10 @@ typedef struct isect_scene_stats {
     size_t leaf_count;
     size_t max_depth;
     size_t max_leaf_primitives;
-    size_t accel_bytes;    /* bytes of the acceleration structure queries use */
+    /* bytes of the acceleration structure queries use (and, once a tree
+     * with spatial splits is refitted, the 24 bytes a leaf block that its
+     * refits keep) */
+    size_t accel_bytes;
     /* primitive references in the tree's leaves: the valid primitive count,
      * more when spatial splits (ISECT_BUILD_HIGH) referenced a triangle from
      * several leaves; 0 for the scan */

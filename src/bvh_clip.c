@@ -56,18 +56,6 @@ void isect__ref_corners(const isect_scene *s, const isect_prim_ref *r, double v[
     }
 }
 
-/* float not above / not below a double */
-static float round_down(double x)
-{
-    float f = (float)x;
-    return (double)f > x ? nextafterf(f, -INFINITY) : f;
-}
-
-static float round_up(double x)
-{
-    float f = (float)x;
-    return (double)f < x ? nextafterf(f, INFINITY) : f;
-}
 
 /* The box of triangle v clipped to the slab lo_s <= x_axis <= hi_s (either
  * end may be infinite), grown by the padding and rounded outward to float,
@@ -116,7 +104,7 @@ bool isect__clip_box(const double v[3][3], int axis, double lo_s, double hi_s, c
         return false;
     const double pad = m * 0x1p-21;
     for (int a = 0; a < 3; a++) {
-        float l = round_down(lo[a] - pad), h = round_up(hi[a] + pad);
+        float l = isect__float_down(lo[a] - pad), h = isect__float_up(hi[a] + pad);
         out->lo[a] = l > within->lo[a] ? l : within->lo[a];
         out->hi[a] = h < within->hi[a] ? h : within->hi[a];
         if (!(out->lo[a] <= out->hi[a]))

@@ -11,9 +11,7 @@
 static bool point_in_box(const double p[3], const float *b)
 {
     for (int k = 0; k < 3; k++) {
-        float f = (float)p[k];
-        float down = (double)f > p[k] ? nextafterf(f, -INFINITY) : f;
-        float up = (double)f < p[k] ? nextafterf(f, INFINITY) : f;
+        const float down = isect__float_down(p[k]), up = isect__float_up(p[k]);
         if (!(up >= b[k] && down <= b[3 + k]))
             return false;
     }

@@ -41,6 +41,34 @@ static inline bool isect__box_inside(const float ilo[3], const float ihi[3], con
 static inline float isect__minf(float a, float b) { return a < b ? a : b; }
 static inline float isect__maxf(float a, float b) { return a > b ? a : b; }
 
+/* The largest float not above x and the smallest not below it (x a double,
+ * not NaN; beyond the float range the infinity or +-FLT_MAX), as
+ * nextafterf after the conversion would give them, without its library
+ * call: the neighbour of a nonzero float is its bits' neighbour. */
+static inline float isect__float_down(double x)
+{
+    float f = (float)x;
+    if ((double)f > x) { /* f > -inf */
+        uint32_t u;
+        memcpy(&u, &f, sizeof u);
+        u = f == 0.0f ? 0x80000001u : (u >> 31) ? u + 1 : u - 1;
+        memcpy(&f, &u, sizeof f);
+    }
+    return f;
+}
+
+static inline float isect__float_up(double x)
+{
+    float f = (float)x;
+    if ((double)f < x) { /* f < inf */
+        uint32_t u;
+        memcpy(&u, &f, sizeof u);
+        u = f == 0.0f ? 1u : (u >> 31) ? u - 1 : u + 1;
+        memcpy(&f, &u, sizeof f);
+    }
+    return f;
+}
+
 /* Every box test (binary and wide traversals) also moves its near and far
  * distances out by an absolute 2^-140: no relative margin moves a distance
  * across 0, yet a primitive test that rounds a double t to float can

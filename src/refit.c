@@ -7,11 +7,11 @@
  * the leaves' lanes stay; every triangle lane's corner copies are written
  * from the current vertices, and every box is recomputed bottom up:
  *
- *   0. with spatial splits only (parallel): each leaf's box moved with its
- *      corners, for its cut triangles' pieces (moved_box);
  *   1. the blocks (parallel): each triangle lane's indices and validity
  *      checked (the commit's tests) and its corners copied from the
- *      vertices; the scene's exact bounds and largest coordinate;
+ *      vertices; the scene's exact bounds and largest coordinate; with
+ *      spatial splits, each block's box of corner displacements (new - old,
+ *      block_moves);
  *   2. the primitives the tree does not hold (invalid at the commit): still
  *      invalid?  A primitive that became valid or invalid cannot be put in
  *      or taken out of a kept tree, so the caller rebuilds (as it does for
@@ -19,7 +19,9 @@
  *   3. the nodes' leaf children (parallel): the union of the leaf's
  *      triangles' padded boxes (the boxes a build starts from, triangles.c),
  *      from the corners phase 1 wrote (with spatial splits: intersected with
- *      phase 0's box), and of its spheres' and user primitives' bounds;
+ *      its old box moved with its blocks' displacements, moved_box, for the
+ *      pieces of its cut triangles), and of its spheres' and user
+ *      primitives' bounds;
  *   4. the nodes' inner children, from the last node to the first: the
  *      collapse numbers a node before its children (wide_build.c, emit), so
  *      a child's boxes are final when its parent reads them.
@@ -53,7 +55,7 @@ typedef struct refit_job {
     isect_wide_bvh *w;
     bool all_triangles; /* no geometry of another kind: a lane in use is a triangle */
     bool avx2;          /* the block passes of refit_avx2.c */
-    bool pieces;        /* spatial splits cut some triangles: phase 0 */
+    bool pieces;        /* spatial splits cut some triangles: block_moves */
     size_t chunk;
     /* per chunk: exact bounds of its valid primitives, largest triangle
      * coordinate, and whether a primitive's validity changed */
@@ -165,7 +167,7 @@ static const float refit_nan[3] = {NAN, NAN, NAN};
  * (false: one is no longer valid), exact bounds and largest coordinate
  * merged into lo, hi, m. */
 static bool refit_half(const isect_scene *s, bool all_triangles, isect_block8 *b, int h, __m128 lo[3], __m128 hi[3],
-                       __m128 *m)
+                       __m128 *m, __m128 *dlo, __m128 *dhi)
 {
     const float *p[3][4];
     int used = 0;
@@ -188,12 +190,17 @@ static bool refit_half(const isect_scene *s, bool all_triangles, isect_block8 *b
     if (!used)
         return true;
     __m128 v[3][3];
+    const __m128 mask = lane_mask(used);
     for (int k = 0; k < 3; k++)
         for (int a = 0; a < 3; a++) {
             v[k][a] = _mm_set_ps(p[k][3][a], p[k][2][a], p[k][1][a], p[k][0][a]);
+            if (dlo) { /* (the old corners, before they are overwritten) */
+                const __m128 d = _mm_sub_ps(v[k][a], _mm_loadu_ps(&b->v[k][a][4 * h]));
+                dlo[a] = _mm_min_ps(dlo[a], select_ps(mask, d, _mm_set1_ps(INFINITY)));
+                dhi[a] = _mm_max_ps(dhi[a], select_ps(mask, d, _mm_set1_ps(-INFINITY)));
+            }
             _mm_storeu_ps(&b->v[k][a][4 * h], v[k][a]);
         }
-    const __m128 mask = lane_mask(used);
     /* finite (x - x is 0 exactly for finite x), no two corners equal */
     __m128 z = _mm_setzero_ps();
     for (int k = 0; k < 3; k++)
@@ -230,17 +237,25 @@ static bool refit_half(const isect_scene *s, bool all_triangles, isect_block8 *b
  * longer valid or has a bad shared index (the signature of refit_avx2.c's
  * pass). */
 static bool blocks_pass(const isect_scene *s, bool all_triangles, isect_block8 *blocks, size_t b0, size_t b1,
-                        float out_lo[3], float out_hi[3], float *out_max_abs)
+                        float out_lo[3], float out_hi[3], float *out_max_abs, float *moves)
 {
+    const __m128 inf = _mm_set1_ps(INFINITY), ninf = _mm_set1_ps(-INFINITY);
     __m128 lo[3], hi[3], m = _mm_setzero_ps();
     for (int a = 0; a < 3; a++) {
-        lo[a] = _mm_set1_ps(INFINITY);
-        hi[a] = _mm_set1_ps(-INFINITY);
+        lo[a] = inf;
+        hi[a] = ninf;
     }
     bool ok = true;
-    for (size_t b = b0; b < b1 && ok; b++)
-        ok = refit_half(s, all_triangles, &blocks[b], 0, lo, hi, &m) &&
-             refit_half(s, all_triangles, &blocks[b], 1, lo, hi, &m);
+    for (size_t b = b0; b < b1 && ok; b++) {
+        __m128 dlo[3] = {inf, inf, inf}, dhi[3] = {ninf, ninf, ninf};
+        ok = refit_half(s, all_triangles, &blocks[b], 0, lo, hi, &m, moves ? dlo : NULL, dhi) &&
+             refit_half(s, all_triangles, &blocks[b], 1, lo, hi, &m, moves ? dlo : NULL, dhi);
+        if (moves)
+            for (int a = 0; a < 3; a++) {
+                moves[6 * b + a] = hmin(dlo[a]);
+                moves[6 * b + 3 + a] = hmax(dhi[a]);
+            }
+    }
     for (int a = 0; a < 3; a++) {
         out_lo[a] = hmin(lo[a]);
         out_hi[a] = hmax(hi[a]);
@@ -251,10 +266,11 @@ static bool blocks_pass(const isect_scene *s, bool all_triangles, isect_block8 *
 
 /* The union of the padded boxes of the triangle lanes [lane, lane + nt)
  * of the leaf whose first block is bl, from their corners. */
-static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, float lo[3], float hi[3])
+static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, float lo[3], float hi[3],
+                          float *max_abs)
 {
     const __m128 inf = _mm_set1_ps(INFINITY), ninf = _mm_set1_ps(-INFINITY), sign = _mm_set1_ps(-0.0f);
-    __m128 plo[3] = {inf, inf, inf}, phi[3] = {ninf, ninf, ninf};
+    __m128 plo[3] = {inf, inf, inf}, phi[3] = {ninf, ninf, ninf}, mabs = _mm_setzero_ps();
     for (uint32_t first = lane, end = lane + nt; first < end;) {
         /* the leaf's lanes [first, stop) in half block h */
         const uint32_t h = first / 4, stop = end < 4 * h + 4 ? end : 4 * h + 4;
@@ -274,17 +290,20 @@ static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, fl
             plo[a] = _mm_min_ps(plo[a], select_ps(mask, _mm_sub_ps(l3[a], e), inf));
             phi[a] = _mm_max_ps(phi[a], select_ps(mask, _mm_add_ps(h3[a], e), ninf));
         }
+        mabs = _mm_max_ps(mabs, _mm_and_ps(mask, m));
         first = stop;
     }
     for (int a = 0; a < 3; a++) {
         lo[a] = hmin(plo[a]);
         hi[a] = hmax(phi[a]);
     }
+    if (max_abs)
+        *max_abs = hmax(mabs);
 }
 #else
 /* Phase 1 on blocks [b0, b1), one lane at a time (isect__triangle_refit). */
 static bool blocks_pass(const isect_scene *s, bool all_triangles, isect_block8 *blocks, size_t b0, size_t b1,
-                        float out_lo[3], float out_hi[3], float *out_max_abs)
+                        float out_lo[3], float out_hi[3], float *out_max_abs, float *moves)
 {
     (void)all_triangles;
     isect_refit_acc acc;
@@ -296,6 +315,7 @@ static bool blocks_pass(const isect_scene *s, bool all_triangles, isect_block8 *
     bool ok = true;
     for (size_t b = b0; b < b1 && ok; b++) {
         isect_block8 *bl = &blocks[b];
+        float dlo[3] = {INFINITY, INFINITY, INFINITY}, dhi[3] = {-INFINITY, -INFINITY, -INFINITY};
         for (int l = 0; l < ISECT_WIDE && ok; l++) {
             if (!is_triangle_lane(s, bl, l))
                 continue;
@@ -308,9 +328,18 @@ static bool blocks_pass(const isect_scene *s, bool all_triangles, isect_block8 *
             if (!ok)
                 break;
             for (int k = 0; k < 3; k++)
-                for (int a = 0; a < 3; a++)
+                for (int a = 0; a < 3; a++) {
+                    const float d = c3[k][a] - bl->v[k][a][l]; /* (the old corner) */
+                    dlo[a] = isect__minf(dlo[a], d);
+                    dhi[a] = isect__maxf(dhi[a], d);
                     bl->v[k][a][l] = c3[k][a];
+                }
         }
+        if (moves)
+            for (int a = 0; a < 3; a++) {
+                moves[6 * b + a] = dlo[a];
+                moves[6 * b + 3 + a] = dhi[a];
+            }
     }
     memcpy(out_lo, acc.lo, sizeof acc.lo);
     memcpy(out_hi, acc.hi, sizeof acc.hi);
@@ -318,9 +347,11 @@ static bool blocks_pass(const isect_scene *s, bool all_triangles, isect_block8 *
     return ok;
 }
 
-static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, float lo[3], float hi[3])
+static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, float lo[3], float hi[3],
+                          float *max_abs)
 {
     empty_box(lo, hi);
+    float m = 0.0f;
     for (uint32_t i = 0; i < nt; i++) {
         const isect_block8 *b = &bl[(lane + i) / ISECT_WIDE];
         const int l = (int)((lane + i) % ISECT_WIDE);
@@ -330,9 +361,13 @@ static void tri_lanes_box(const isect_block8 *bl, uint32_t lane, uint32_t nt, fl
             plo[a] = isect__minf(x, isect__minf(y, z));
             phi[a] = isect__maxf(x, isect__maxf(y, z));
         }
+        for (int a = 0; a < 3; a++)
+            m = isect__maxf(m, isect__maxf(fabsf(plo[a]), fabsf(phi[a])));
         isect__pad_triangle_box(plo, phi);
         merge_box(lo, hi, plo, phi);
     }
+    if (max_abs)
+        *max_abs = m;
 }
 #endif
 
@@ -342,7 +377,8 @@ static void refit_blocks(void *p, size_t begin, size_t end)
 {
     refit_job *job = p;
     isect_wide_bvh *w = job->w;
-    bool (*pass)(const isect_scene *, bool, isect_block8 *, size_t, size_t, float *, float *, float *) = blocks_pass;
+    bool (*pass)(const isect_scene *, bool, isect_block8 *, size_t, size_t, float *, float *, float *, float *) =
+        blocks_pass;
 #if defined(__x86_64__) || defined(__i386__)
     if (job->avx2)
         pass = isect__refit_blocks_avx2;
@@ -351,115 +387,82 @@ static void refit_blocks(void *p, size_t begin, size_t end)
         const size_t b0 = c * job->chunk;
         const size_t b1 = w->block_count - b0 < job->chunk ? w->block_count : b0 + job->chunk;
         job->changed[c] = !pass(job->s, job->all_triangles, w->blocks, b0, b1, job->lo[c], job->hi[c],
-                                &job->tri_max_abs[c]);
+                                &job->tri_max_abs[c], job->pieces ? w->block_moves : NULL);
     }
 }
 
 /*
- * Phase 0, for trees with spatial splits.  A cut triangle's reference
- * stands for a piece of it, a fixed region R of its barycentric
- * coordinates, and the leaf's box B holds that piece (padded); a point
- * x(b) = sum b_i v_i of the piece moves to x(b) + sum b_i d_i, d_i its
- * corners' displacements, which lies in the box of the d_i.  So the piece,
- * moved, is inside B grown by [min d, max d] over the leaf's corners, and
- * padded for the new corners (isect__pad_triangle_box's 2^-21 of the
- * largest coordinate; the old padding stays inside B, so the padding adds
- * up over refits, by a relative 2^-21 each).  Phase 3 intersects that box
- * with the union of the whole triangles' padded boxes.  Without this, every
- * piece's box would become its whole triangle's (Crytek Sponza's default
- * tree traced at 0.36x after a refit with nothing moved).  lo, hi: B in,
- * the grown box out, in float rounded outwards (the sums in double, with a
- * relative 2^-50 for their roundings).  False for a bad shared index.
+ * For trees with spatial splits.  A cut triangle's reference stands for a
+ * piece of it, a fixed region R of its barycentric coordinates, and the
+ * leaf's box B holds that piece (padded); a point x(b) = sum b_i v_i of the
+ * piece moves to x(b) + sum b_i d_i, d_i its corners' displacements, which
+ * lies in the box of the d_i.  So the piece, moved, is inside B grown by
+ * [min d, max d] over the leaf's corners (here over its blocks' corners:
+ * phase 1's block_moves, the union over a block's triangle lanes, which
+ * may be other leaves' too), and padded for the new corners
+ * (isect__pad_triangle_box's 2^-21 of their largest coordinate m; the old
+ * padding stays inside B, so the padding adds up over refits, by a
+ * relative 2^-21 each).  Phase 3 intersects that box with the union of the
+ * whole triangles' padded boxes.  Without this, every piece's box would
+ * become its whole triangle's (Crytek Sponza's default tree traced at 0.36x
+ * after a refit with nothing moved).  old: B (lo, then hi); out: the grown
+ * box, in float rounded outwards.  The displacements are float differences
+ * fl(new - old), within a relative 2^-24 of the exact ones (exact when
+ * subnormal), so min fl(d) - |min fl(d)| 2^-22 is below every exact d and
+ * max fl(d) + |max fl(d)| 2^-22 above; the sums are in double, with a
+ * relative 2^-50 for their roundings.
  */
-static bool moved_box(const isect_scene *s, const isect_wide_bvh *w, uint32_t ref, uint32_t aux, float lo[3],
-                      float hi[3])
+static void moved_box(const isect_wide_bvh *w, uint32_t ref, uint32_t aux, float m, const float old[6],
+                      float out[6])
 {
-    const isect_block8 *bl = &w->blocks[ref & ~ISECT_CHILD_LEAF];
+    const size_t b0 = ref & ~ISECT_CHILD_LEAF;
     const uint32_t lane = ISECT_AUX_LANE(aux), nt = ISECT_AUX_NTRI(aux);
-    double dlo[3] = {INFINITY, INFINITY, INFINITY}, dhi[3] = {-INFINITY, -INFINITY, -INFINITY};
-    float m = 0.0f;
-    for (uint32_t i = 0; i < nt; i++) {
-        const isect_block8 *b = &bl[(lane + i) / ISECT_WIDE];
-        const int l = (int)((lane + i) % ISECT_WIDE);
-        const isect_geometry *g = &s->geoms[b->geom_id[l]];
-        const uint32_t *ix = isect__triangle(g, b->prim_id[l]);
-        if (ix[0] >= g->vertex_count || ix[1] >= g->vertex_count || ix[2] >= g->vertex_count)
-            return false;
-        for (int k = 0; k < 3; k++) {
-            const float *v = isect__vertex(g, ix[k]);
-            for (int a = 0; a < 3; a++) {
-                /* (a NaN is ignored here; phase 1 finds the triangle invalid) */
-                const double d = (double)v[a] - (double)b->v[k][a][l];
-                dlo[a] = d < dlo[a] ? d : dlo[a];
-                dhi[a] = d > dhi[a] ? d : dhi[a];
-                m = fabsf(v[a]) > m ? fabsf(v[a]) : m;
-            }
+    float flo[3] = {INFINITY, INFINITY, INFINITY}, fhi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (size_t b = b0 + lane / ISECT_WIDE; b <= b0 + (lane + nt - 1) / ISECT_WIDE; b++)
+        for (int a = 0; a < 3; a++) {
+            flo[a] = isect__minf(flo[a], w->block_moves[6 * b + a]);
+            fhi[a] = isect__maxf(fhi[a], w->block_moves[6 * b + 3 + a]);
         }
-    }
-    if (!nt)
-        return true;
     const double pad = (double)(m * 0x1p-21f);
     for (int a = 0; a < 3; a++) {
-        double x = (double)lo[a] + dlo[a] - pad;
-        x -= (fabs((double)lo[a]) + fabs(dlo[a]) + pad) * 0x1p-50;
-        float f = (float)x;
-        lo[a] = (double)f > x ? nextafterf(f, -INFINITY) : f;
-        x = (double)hi[a] + dhi[a] + pad;
-        x += (fabs((double)hi[a]) + fabs(dhi[a]) + pad) * 0x1p-50;
-        f = (float)x;
-        hi[a] = (double)f < x ? nextafterf(f, INFINITY) : f;
-    }
-    return true;
-}
-
-/* Phase 0 on the nodes of chunks [begin, end): each leaf slot's box moved
- * with its triangles (moved_box). */
-static void refit_motion(void *p, size_t begin, size_t end)
-{
-    refit_job *job = p;
-    isect_wide_bvh *w = job->w;
-    for (size_t c = begin; c < end; c++) {
-        const size_t n0 = c * job->chunk;
-        const size_t n1 = w->node_count - n0 < job->chunk ? w->node_count : n0 + job->chunk;
-        bool changed = false;
-        for (size_t n = n0; n < n1 && !changed; n++) {
-            isect_node8 *node = &w->nodes[n];
-            for (int i = 0; i < ISECT_WIDE && !changed; i++) {
-                const uint32_t ref = node->child[i];
-                if (ref == ISECT_CHILD_EMPTY || !(ref & ISECT_CHILD_LEAF))
-                    continue;
-                float lo[3] = {node->lo_x[i], node->lo_y[i], node->lo_z[i]};
-                float hi[3] = {node->hi_x[i], node->hi_y[i], node->hi_z[i]};
-                changed = !moved_box(job->s, w, ref, node->aux[i], lo, hi);
-                node->lo_x[i] = lo[0], node->lo_y[i] = lo[1], node->lo_z[i] = lo[2];
-                node->hi_x[i] = hi[0], node->hi_y[i] = hi[1], node->hi_z[i] = hi[2];
-            }
-        }
-        job->changed[c] = changed;
+        const double dl = (double)flo[a] - fabs((double)flo[a]) * 0x1p-22;
+        const double dh = (double)fhi[a] + fabs((double)fhi[a]) * 0x1p-22;
+        const double lo = old[a], hi = old[3 + a];
+        double x = lo + dl - pad;
+        x -= (fabs(lo) + fabs(dl) + pad) * 0x1p-50;
+        out[a] = isect__float_down(x);
+        x = hi + dh + pad;
+        x += (fabs(hi) + fabs(dh) + pad) * 0x1p-50;
+        out[3 + a] = isect__float_up(x);
     }
 }
 
 /* Leaf child `ref` (aux its node's aux entry): its box into lo, hi, and
- * its spheres' and user primitives' exact bounds into slo, shi.  clip (a
- * tree with spatial splits: phase 0's box, lo then hi) bounds its
- * triangles' pieces.  False when one of those is no longer valid. */
+ * its spheres' and user primitives' exact bounds into slo, shi.  old (a
+ * tree with spatial splits: the leaf's box before the refit, lo then hi),
+ * moved with the corners (moved_box), bounds its triangles' pieces.  False
+ * when one of those is no longer valid. */
 static bool leaf_box(const isect_scene *s, const isect_wide_bvh *w, bool avx2, uint32_t ref, uint32_t aux,
-                     const float *clip, float slo[3], float shi[3], float lo[3], float hi[3])
+                     const float *old, float slo[3], float shi[3], float lo[3], float hi[3])
 {
     const isect_block8 *bl = &w->blocks[ref & ~ISECT_CHILD_LEAF];
     const uint32_t tb = aux & 0xFFu, gb = (aux >> 8) & 0xFFu;
+    float m = 0.0f;
 #if defined(__x86_64__) || defined(__i386__)
     if (avx2)
-        isect__refit_tri_box_avx2(bl, ISECT_AUX_LANE(aux), ISECT_AUX_NTRI(aux), lo, hi);
+        isect__refit_tri_box_avx2(bl, ISECT_AUX_LANE(aux), ISECT_AUX_NTRI(aux), lo, hi, old ? &m : NULL);
     else
 #endif
-        tri_lanes_box(bl, ISECT_AUX_LANE(aux), ISECT_AUX_NTRI(aux), lo, hi);
+        tri_lanes_box(bl, ISECT_AUX_LANE(aux), ISECT_AUX_NTRI(aux), lo, hi, old ? &m : NULL);
     (void)avx2;
-    if (clip && ISECT_AUX_NTRI(aux))
+    if (old && ISECT_AUX_NTRI(aux)) {
+        float clip[6];
+        moved_box(w, ref, aux, m, old, clip);
         for (int a = 0; a < 3; a++) {
             lo[a] = isect__maxf(lo[a], clip[a]);
             hi[a] = isect__minf(hi[a], clip[3 + a]);
         }
+    }
     for (uint32_t j = 0; j < gb * ISECT_WIDE; j++) {
         const isect_block8 *b = &bl[tb + j / ISECT_WIDE];
         const int l = (int)(j % ISECT_WIDE);
@@ -499,9 +502,9 @@ static void refit_leaf_children(void *p, size_t begin, size_t end)
                 if (ref == ISECT_CHILD_EMPTY || !(ref & ISECT_CHILD_LEAF))
                     continue;
                 float lo[3], hi[3];
-                const float clip[6] = {node->lo_x[i], node->lo_y[i], node->lo_z[i],
-                                       node->hi_x[i], node->hi_y[i], node->hi_z[i]};
-                if (!leaf_box(job->s, w, job->avx2, ref, node->aux[i], job->pieces ? clip : NULL, slo, shi, lo,
+                const float old[6] = {node->lo_x[i], node->lo_y[i], node->lo_z[i],
+                                      node->hi_x[i], node->hi_y[i], node->hi_z[i]};
+                if (!leaf_box(job->s, w, job->avx2, ref, node->aux[i], job->pieces ? old : NULL, slo, shi, lo,
                               hi)) {
                     changed = true;
                     break;
@@ -566,18 +569,16 @@ void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
 
     if (w->sah_built < 0.0)
         w->sah_built = isect__wide_sah(w); /* the boxes as built */
-    /* 0: with spatial splits, the leaves' boxes moved with their corners
-     * (before phase 1 overwrites the old ones) */
-    float rclip[6] = {w->root_lo[0], w->root_lo[1], w->root_lo[2], w->root_hi[0], w->root_hi[1], w->root_hi[2]};
-    if (job->pieces) {
-        const size_t n = chunk_count(w->node_count, &job->chunk);
-        isect__parallel_for(n, 1, threads, refit_motion, job);
-        for (size_t c = 0; c < n; c++)
-            *changed |= job->changed[c];
-        if (w->root != ISECT_CHILD_EMPTY && (w->root & ISECT_CHILD_LEAF))
-            *changed |= !moved_box(s, w, w->root, w->root_aux, rclip, rclip + 3);
-        if (*changed)
-            return;
+    const float rold[6] = {w->root_lo[0], w->root_lo[1], w->root_lo[2], w->root_hi[0], w->root_hi[1], w->root_hi[2]};
+    if (job->pieces && !w->block_moves) {
+        /* the first refit of a tree with spatial splits (kept: the later
+         * ones need it too); without the memory each leaf box holds its
+         * triangles whole, which is right, only looser */
+        w->block_moves = isect__alloc_array(&s->alloc, w->block_count ? w->block_count : 1, 6 * sizeof(float));
+        if (w->block_moves)
+            s->stats.accel_bytes += w->block_count * 6 * sizeof(float);
+        else
+            job->pieces = false;
     }
     /* 1: the blocks */
     size_t chunks = chunk_count(w->block_count, &job->chunk);
@@ -602,7 +603,7 @@ void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed)
     float rlo[3], rhi[3];
     empty_box(rlo, rhi);
     if (w->root != ISECT_CHILD_EMPTY && (w->root & ISECT_CHILD_LEAF))
-        *changed |= !leaf_box(s, w, job->avx2, w->root, w->root_aux, job->pieces ? rclip : NULL, lo, hi, rlo, rhi);
+        *changed |= !leaf_box(s, w, job->avx2, w->root, w->root_aux, job->pieces ? rold : NULL, lo, hi, rlo, rhi);
     if (*changed)
         return;
     /* 4: the inner children, children before parents */

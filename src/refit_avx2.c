@@ -59,7 +59,7 @@ static inline int area_nonzero8(const __m256 a[3], const __m256 b[3], const __m2
 static const float refit_nan[3] = {NAN, NAN, NAN};
 
 bool isect__refit_blocks_avx2(const isect_scene *s, bool all_triangles, isect_block8 *blocks, size_t b0,
-                              size_t b1, float out_lo[3], float out_hi[3], float *out_max_abs)
+                              size_t b1, float out_lo[3], float out_hi[3], float *out_max_abs, float *moves)
 {
     const __m256 inf = _mm256_set1_ps(INFINITY), ninf = _mm256_set1_ps(-INFINITY), sign = _mm256_set1_ps(-0.0f);
     __m256 lo[3] = {inf, inf, inf}, hi[3] = {ninf, ninf, ninf}, mabs = _mm256_setzero_ps();
@@ -86,16 +86,32 @@ bool isect__refit_blocks_avx2(const isect_scene *s, bool all_triangles, isect_bl
             for (int k = 0; k < 3; k++)
                 p[k][l] = isect__vertex(g, ix[k]);
         }
-        if (!ok || !used)
+        if (!ok)
             continue;
-        __m256 v[3][3];
+        if (!used) {
+            if (moves)
+                for (int a = 0; a < 3; a++)
+                    moves[6 * bi + a] = INFINITY, moves[6 * bi + 3 + a] = -INFINITY;
+            continue;
+        }
+        __m256 v[3][3], dlo[3] = {inf, inf, inf}, dhi[3] = {ninf, ninf, ninf};
         for (int k = 0; k < 3; k++)
             for (int a = 0; a < 3; a++) {
                 v[k][a] = _mm256_setr_ps(p[k][0][a], p[k][1][a], p[k][2][a], p[k][3][a], p[k][4][a], p[k][5][a],
                                          p[k][6][a], p[k][7][a]);
+                if (moves) { /* (the old corners, before they are overwritten) */
+                    const __m256 d = _mm256_sub_ps(v[k][a], _mm256_loadu_ps(b->v[k][a]));
+                    dlo[a] = _mm256_min_ps(dlo[a], d);
+                    dhi[a] = _mm256_max_ps(dhi[a], d);
+                }
                 _mm256_storeu_ps(b->v[k][a], v[k][a]);
             }
         const __m256 mask = lane_mask8(used);
+        if (moves)
+            for (int a = 0; a < 3; a++) {
+                moves[6 * bi + a] = hmin8(select8(mask, dlo[a], inf));
+                moves[6 * bi + 3 + a] = hmax8(select8(mask, dhi[a], ninf));
+            }
         /* finite (x - x is 0 exactly for finite x), no two corners equal */
         __m256 z = _mm256_setzero_ps();
         for (int k = 0; k < 3; k++)
@@ -135,11 +151,11 @@ bool isect__refit_blocks_avx2(const isect_scene *s, bool all_triangles, isect_bl
 }
 
 void isect__refit_tri_box_avx2(const isect_block8 *bl, uint32_t lane, uint32_t nt, float out_lo[3],
-                               float out_hi[3])
+                               float out_hi[3], float *out_max_abs)
 {
     const __m256 inf = _mm256_set1_ps(INFINITY), ninf = _mm256_set1_ps(-INFINITY), sign = _mm256_set1_ps(-0.0f);
     const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    __m256 plo[3] = {inf, inf, inf}, phi[3] = {ninf, ninf, ninf};
+    __m256 plo[3] = {inf, inf, inf}, phi[3] = {ninf, ninf, ninf}, mabs = _mm256_setzero_ps();
     for (uint32_t first = lane, end = lane + nt; first < end;) {
         /* the leaf's lanes [first, stop) in block first / 8 */
         const uint32_t bi = first / ISECT_WIDE, stop = end < ISECT_WIDE * bi + ISECT_WIDE ? end : ISECT_WIDE * bi + ISECT_WIDE;
@@ -159,11 +175,14 @@ void isect__refit_tri_box_avx2(const isect_block8 *bl, uint32_t lane, uint32_t n
             plo[a] = _mm256_min_ps(plo[a], select8(mask, _mm256_sub_ps(l3[a], e), inf));
             phi[a] = _mm256_max_ps(phi[a], select8(mask, _mm256_add_ps(h3[a], e), ninf));
         }
+        mabs = _mm256_max_ps(mabs, _mm256_and_ps(mask, m));
         first = stop;
     }
     for (int a = 0; a < 3; a++) {
         out_lo[a] = hmin8(plo[a]);
         out_hi[a] = hmax8(phi[a]);
     }
+    if (out_max_abs)
+        *out_max_abs = hmax8(mabs);
 }
 #endif

@@ -75,6 +75,10 @@ typedef struct isect_wide_bvh {
      * the first refit measures it, before changing any box (refits compare
      * their trees' cost with it) */
     double sah_built;
+    /* per block, the box of its triangle lanes' corner displacements at the
+     * last refit (lo x y z, hi x y z), for the leaves' boxes of a tree with
+     * spatial splits (refit.c); allocated by such a tree's first refit */
+    float *block_moves;
 } isect_wide_bvh;
 
 /* What the collapse needs to know of a binary BVH (bvh_build.c's tree,
@@ -110,12 +114,15 @@ double isect__wide_sah(const isect_wide_bvh *w);
  * updated on success. */
 void isect__wide_refit(isect_scene *s, unsigned threads, bool *changed);
 /* refit_avx2.c (compiled for AVX2): the refit's block pass on blocks
- * [b0, b1) (false: a lane no longer valid, or a bad shared index) and its
- * leaf box of triangle lanes [lane, lane + nt) from block bl, a block at a
- * time; refit.c calls them when the scene's kernel is avx2 or avx512. */
+ * [b0, b1) (false: a lane no longer valid, or a bad shared index; moves,
+ * unless NULL: each block's box of corner displacements, as block_moves)
+ * and its leaf box of triangle lanes [lane, lane + nt) from block bl (and,
+ * unless max_abs is NULL, their largest |coordinate|), a block at a time;
+ * refit.c calls them when the scene's kernel is avx2 or avx512. */
 bool isect__refit_blocks_avx2(const isect_scene *s, bool all_triangles, isect_block8 *blocks, size_t b0,
-                              size_t b1, float lo[3], float hi[3], float *max_abs);
-void isect__refit_tri_box_avx2(const isect_block8 *bl, uint32_t lane, uint32_t nt, float lo[3], float hi[3]);
+                              size_t b1, float lo[3], float hi[3], float *max_abs, float *moves);
+void isect__refit_tri_box_avx2(const isect_block8 *bl, uint32_t lane, uint32_t nt, float lo[3], float hi[3],
+                               float *max_abs);
 /* Check the wide tree of a committed scene (the counterpart of
  * isect__bvh_validate): every block lane either empty (no id, NaN corners)
  * or in exactly one leaf's lane run, every valid primitive referenced once

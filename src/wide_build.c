@@ -1021,8 +1021,10 @@ void isect__wide_release(const isect_scene *s, isect_wide_bvh *w)
 {
     isect__free(&s->alloc, w->nodes);
     isect__free(&s->alloc, w->blocks);
+    isect__free(&s->alloc, w->block_moves);
     w->nodes = NULL;
     w->blocks = NULL;
+    w->block_moves = NULL;
     w->node_count = w->block_count = 0;
     w->root = ISECT_CHILD_EMPTY;
 }

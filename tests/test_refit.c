@@ -242,7 +242,11 @@ static void test_frames(void)
             isect_scene *s = shared_scene(&f, &al, &o);
             isect_scene_stats st0;
             CHECK_OK(isect_scene_get_stats(s, &st0));
-            spatial += st0.reference_count > st0.primitive_count;
+            /* a tree with spatial splits: its first refit allocates the
+             * blocks' displacement boxes (refit.c, block_moves) */
+            const bool split = st0.reference_count > st0.primitive_count - st0.invalid_primitive_count;
+            spatial += split;
+            size_t moves_bytes = 0;
             CHECK(st0.sah_growth == 1.0);
             char what[128];
             for (int frame = 0; frame < 7; frame++) {
@@ -256,16 +260,21 @@ static void test_frames(void)
                     move(&f, frame);
                 const long before = x.calls;
                 CHECK_OK(isect_scene_refit(s));
-                /* at most the team of threads; a rebuild (binary) more */
-                CHECK_MSG(binary || x.calls - before <= (o.threads > 1), "%s: %ld allocations", what,
-                          x.calls - before);
+                /* at most the team of threads (and the displacement boxes
+                 * once); a rebuild (binary) more */
+                CHECK_MSG(binary || x.calls - before <= (o.threads > 1) + (split && frame == 0), "%s: %ld allocations",
+                          what, x.calls - before);
                 check_valid(s, what);
                 isect_scene_stats st;
                 CHECK_OK(isect_scene_get_stats(s, &st));
                 CHECK(st.primitive_count == f.nt + 16 && st.accel == ISECT_ACCEL_BVH);
-                CHECK_MSG(binary || (st.accel_bytes == st0.accel_bytes && st.node_count == st0.node_count &&
+                if (split && frame == 0 && !binary)
+                    moves_bytes = st.accel_bytes - st0.accel_bytes;
+                CHECK_MSG(binary || (st.accel_bytes == st0.accel_bytes + moves_bytes && st.node_count == st0.node_count &&
                                      st.reference_count == st0.reference_count),
                           "%s: the structure changed", what);
+                CHECK_MSG(binary || (split ? moves_bytes > 0 : moves_bytes == 0), "%s: %zu bytes of displacement boxes",
+                          what, moves_bytes);
                 const long d = compare_with_scan(s, &f, &rng, rays);
                 CHECK_MSG(d == 0, "%s: %ld of %ld rays differ from the scan", what, d, rays);
                 /* the scramble leaves the tree grouped for nothing: its
@@ -486,10 +495,16 @@ static void test_out_of_memory(void)
     isect_build_options_init(&o);
     o.threads = 2;
     isect_scene *s = shared_scene(&f, &al, &o);
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    /* spatial splits: without memory for the displacement boxes the leaves
+     * hold their triangles whole (refit.c) */
+    CHECK(st.reference_count > st.primitive_count - st.invalid_primitive_count);
     move(&f, 1);
     x.fail = true;
     CHECK_OK(isect_scene_refit(s));
     x.fail = false;
+    check_valid(s, "a refit without memory");
     CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
     f.v[3 * 5] = NAN; /* a rebuild, which cannot allocate */
     x.fail = true;

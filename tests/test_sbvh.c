@@ -664,6 +664,27 @@ static size_t check_default(const char *name, const tscene *t, const isect_ray *
     return refs;
 }
 
+/* isect__float_down / isect__float_up (the clip's and the refit's outward
+ * rounding) against nextafterf after the conversion, at every magnitude */
+static void test_outward_rounding(tu_rng *rng)
+{
+    const double special[] = {0.0, -0.0, 0x1p-149, -0x1p-149, 0x1p-160, -0x1p-160, FLT_MAX, -FLT_MAX,
+                              1e39, -1e39, INFINITY, -INFINITY, 1.0, -1.0};
+    for (int i = 0; i < 14 + 200000; i++) {
+        double x = special[i < 14 ? i : 0];
+        if (i >= 14) {
+            x = ldexp((double)tu_uniform(rng) + (double)tu_uniform(rng) * 0x1p-24, (int)(tu_next(rng) % 300) - 160);
+            if (tu_next(rng) & 1)
+                x = -x;
+        }
+        const float f = (float)x;
+        const float down = (double)f > x ? nextafterf(f, -INFINITY) : f, up = (double)f < x ? nextafterf(f, INFINITY) : f;
+        const float d = isect__float_down(x), u = isect__float_up(x);
+        CHECK_MSG(!memcmp(&d, &down, sizeof d) && !memcmp(&u, &up, sizeof u), "%a: %a %a, expected %a %a", x,
+                  (double)d, (double)u, (double)down, (double)up);
+    }
+}
+
 /* isect__spatial_bin_sampled (the top nodes' full binning, the pieces of
  * every fourth reference) against isect__spatial_bin's full binning: the
  * same counts, each slab's box inside the full one's, and the same bins
@@ -828,6 +849,7 @@ int main(void)
     unsetenv("ISECT_SBVH_BINNED_BELOW");
     test_scenes(&rng, false);
     test_large_handoff(&rng);
+    test_outward_rounding(&rng);
     test_sampled_binning(&rng);
     test_default_spatial(&rng);
     test_sponza(&rng);
