@@ -245,6 +245,30 @@ static inline bool same_corner(__m128 x, __m128 y)
     return _mm_movemask_ps(_mm_cmpeq_ps(x, y)) == 0xF;
 }
 
+/* Whether the cross product (b - a) x (c - a) of three finite corners
+ * (lane 3 zero) is provably nonzero in float, a component a lane: the
+ * bound of refit.c's area_nonzero_ps (three roundings, each a relative
+ * 2^-24 or, subnormal, an absolute 2^-150, so an exact zero component has
+ * |x| <= 3u (|p| + |q|) + 2^-148; |x| > 4u (|p| + |q|) + 2^-140 is not
+ * one).  False sends the triangle to the exact test (zero_area): on
+ * Crytek Sponza's commit that test, in double with three fmax calls, was
+ * most of a triangle's reference. */
+static inline bool area_clearly_nonzero(__m128 a, __m128 b, __m128 c)
+{
+    const __m128 sign = _mm_set1_ps(-0.0f);
+    const __m128 e = _mm_sub_ps(b, a), f = _mm_sub_ps(c, a);
+#define YZX(x) _mm_shuffle_ps(x, x, _MM_SHUFFLE(3, 0, 2, 1))
+#define ZXY(x) _mm_shuffle_ps(x, x, _MM_SHUFFLE(3, 1, 0, 2))
+    const __m128 p = _mm_mul_ps(YZX(e), ZXY(f)), q = _mm_mul_ps(ZXY(e), YZX(f));
+#undef YZX
+#undef ZXY
+    const __m128 x = _mm_andnot_ps(sign, _mm_sub_ps(p, q));
+    const __m128 bound = _mm_add_ps(
+        _mm_mul_ps(_mm_set1_ps(0x1p-22f), _mm_add_ps(_mm_andnot_ps(sign, p), _mm_andnot_ps(sign, q))),
+        _mm_set1_ps(0x1p-140f));
+    return (_mm_movemask_ps(_mm_cmpgt_ps(x, bound)) & 7) != 0;
+}
+
 static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, isect_prim_ref *r, box_acc *acc)
 {
     const uint32_t *ix = isect__triangle(g, (uint32_t)i);
@@ -253,7 +277,7 @@ static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, ise
     /* finite: x - x is +0 for every finite x, NaN for inf and NaN */
     const __m128 d = _mm_add_ps(_mm_add_ps(_mm_sub_ps(a, a), _mm_sub_ps(b, b)), _mm_sub_ps(c, c));
     if (_mm_movemask_ps(_mm_cmpeq_ps(d, _mm_setzero_ps())) != 0xF || same_corner(a, b) || same_corner(b, c) ||
-        same_corner(c, a) || zero_area(p0, p1, p2))
+        same_corner(c, a) || (!area_clearly_nonzero(a, b, c) && zero_area(p0, p1, p2)))
         return false;
     __m128 l = _mm_min_ps(a, _mm_min_ps(b, c)), h = _mm_max_ps(a, _mm_max_ps(b, c));
     acc->lo = _mm_min_ps(acc->lo, l);

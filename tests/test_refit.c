@@ -365,8 +365,8 @@ static void test_validity_changes(void)
     free(f.idx);
 }
 
-/* The refit's float filter for a nonzero area (refit.c) against the exact
- * test, at every magnitude: corners 2^e (1, 3, 5), 2^e (2, 4, 7),
+/* The refit's float filter for a nonzero area (refit.c), and the commit's
+ * (triangles.c), against the exact test, at every magnitude: corners 2^e (1, 3, 5), 2^e (2, 4, 7),
  * 2^e (3, 5, 9) are exactly collinear (invalid) for any e down to the
  * subnormals, and with the last z raised by 2^(e-20) they are not (valid).
  * Each case is the only triangle of its scene that changes, so a lane
@@ -401,11 +401,36 @@ static void test_area_filter(void)
             CHECK_MSG(st.invalid_primitive_count == (nearly ? 0u : 1u), "%s, 2^%d, %s: %zu invalid",
                       kernels[kv]->name, e, nearly ? "nearly collinear" : "collinear", st.invalid_primitive_count);
             check_valid(s, "area filter");
+            /* the commit's own filter (triangles.c) on the same corners */
+            CHECK_OK(isect_scene_rebuild(s, NULL));
+            CHECK_OK(isect_scene_get_stats(s, &st));
+            CHECK_MSG(st.invalid_primitive_count == (nearly ? 0u : 1u), "commit, 2^%d, %s: %zu invalid", e,
+                      nearly ? "nearly collinear" : "collinear", st.invalid_primitive_count);
             isect_scene_release(s);
         }
     }
     }
     unsetenv("ISECT_KERNEL");
+    /* exactly collinear corners whose float edge differences round: the
+     * filters' cross product has a component of about 2u (|p| + |q|), not
+     * 0, which only a bound of more than that keeps from clearing (a
+     * random search over multiples of small integer directions) */
+    const float a = 0x1.a68p-14f;
+    const float line[9] = {a, 9 * a, 3 * a, 45, 405, 135, 162, 1458, 486};
+    float v[9] = {0, 0, 0, 45, 405, 135, 162, 1458, 487}; /* valid */
+    const uint32_t ix[3] = {0, 1, 2};
+    isect_scene *s;
+    CHECK_OK(isect_scene_create(&s));
+    CHECK_OK(isect_scene_add_triangles(s, v, 3, 0, ix, 1, ISECT_BUFFER_SHARED, NULL));
+    CHECK_OK(isect_scene_commit(s, NULL));
+    isect_scene_stats st;
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK(st.invalid_primitive_count == 0);
+    memcpy(v, line, sizeof v);
+    CHECK_OK(isect_scene_refit(s)); /* the block pass's filter, then a rebuild's */
+    CHECK_OK(isect_scene_get_stats(s, &st));
+    CHECK_MSG(st.invalid_primitive_count == 1, "rounded collinear corners: %zu invalid", st.invalid_primitive_count);
+    isect_scene_release(s);
 }
 
 static void test_states(void)
