@@ -213,56 +213,25 @@ static NOINLINE void bin_crossing(const isect_spatial_setup *ss, const isect_pri
  * reference in one slab on every axis (most of them) takes no branch per
  * axis.  The same counts and boxes for the active axes as the general
  * loop below, which took about 200 instructions a reference on Crytek
- * Sponza's top nodes (callgrind), this one about 140. */
+ * Sponza's top nodes (callgrind), this one about 140.  The references
+ * binned are refs[begin], refs[begin + step], ... before refs[end]; those
+ * at first + k box_step grow the boxes too, the others are only counted
+ * (box_step = step, first = begin: every one binned whole). */
 static void spatial_bin_triangles(const isect_spatial_setup *ss, const isect_prim_ref *refs, size_t begin,
-                                  size_t end, size_t step, isect_spatial_bins *b)
+                                  size_t end, size_t step, size_t first, size_t box_step, isect_spatial_bins *b)
 {
     const v4 origin = v4_set3(ss->lo[0], ss->lo[1], ss->lo[2]);
     const v4 scale = v4_set3(ss->inv[0], ss->inv[1], ss->inv[2]);
     const v4 top = v4_set1((float)(ISECT_SPATIAL_BINS - 1));
+    /* the next reference whose box is binned: first + k box_step >= begin */
+    size_t next = begin <= first ? first : first + (begin - first + box_step - 1) / box_step * box_step;
     for (size_t i = begin; i < end; i += step) {
         const isect_prim_ref *r = &refs[i];
         const v4 lo = v4_load3(r->lo), hi = v4_load3(r->hi);
         uint32_t o0[4], o1[4];
         const bool one_slab =
             slab_offsets2(bin_coord(lo, origin, scale, top), bin_coord(hi, origin, scale, top), o0, o1);
-        if (one_slab) {
-            for (int a = 0; a < 3; a++) {
-                isect_spatial_bin *q = bin_at(b, o0[a]);
-                q->enter++;
-                q->exit++;
-                grow_bin(q, lo, hi);
-            }
-            continue;
-        }
-        bin_crossing(ss, r, lo, hi, o0, o1, b);
-    }
-}
-
-/*
- * As spatial_bin_triangles with step 1 for the counts, but only every
- * box_step-th reference (those at first + k box_step) grows the slabs'
- * boxes: the pieces, most of the binning's cost, from a quarter of a big
- * node's references, the counts (the children's sizes, which bound the
- * split's references) exact.  On Crytek Sponza's top nodes a quarter
- * chose every spatial split the full binning chose (an eighth missed one
- * of 13, 4096 references up to 4 of 13).
- */
-static void spatial_bin_counts(const isect_spatial_setup *ss, const isect_prim_ref *refs, size_t begin, size_t end,
-                               size_t first, size_t box_step, isect_spatial_bins *b)
-{
-    const v4 origin = v4_set3(ss->lo[0], ss->lo[1], ss->lo[2]);
-    const v4 scale = v4_set3(ss->inv[0], ss->inv[1], ss->inv[2]);
-    const v4 top = v4_set1((float)(ISECT_SPATIAL_BINS - 1));
-    /* the next reference to box: first + k box_step >= begin */
-    size_t next = begin <= first ? first : first + (begin - first + box_step - 1) / box_step * box_step;
-    for (size_t i = begin; i < end; i++) {
-        const isect_prim_ref *r = &refs[i];
-        const v4 lo = v4_load3(r->lo), hi = v4_load3(r->hi);
-        uint32_t o0[4], o1[4];
-        const bool one_slab =
-            slab_offsets2(bin_coord(lo, origin, scale, top), bin_coord(hi, origin, scale, top), o0, o1);
-        if (i != next) {
+        if (i != next) { /* counted only */
             for (int a = 0; a < 3; a++) {
                 bin_at(b, o0[a])->enter++;
                 bin_at(b, o1[a])->exit++;
@@ -283,11 +252,20 @@ static void spatial_bin_counts(const isect_spatial_setup *ss, const isect_prim_r
     }
 }
 
+/*
+ * isect__spatial_bin_sampled: every reference counted, but only every
+ * box_step-th (those at first + k box_step) growing the slabs' boxes: the
+ * pieces, most of the binning's cost, from a quarter of a big node's
+ * references, the counts (the children's sizes, which bound the split's
+ * references) exact.  On Crytek Sponza's top nodes a quarter chose every
+ * spatial split the full binning chose (an eighth missed one of 13, 4096
+ * references up to 4 of 13).
+ */
 void isect__spatial_bin_sampled(const isect_spatial_setup *ss, const isect_prim_ref *refs, size_t begin, size_t end,
                                 size_t first, size_t box_step, isect_spatial_bins *b)
 {
-    if (ss->all_triangles && box_step > 1)
-        spatial_bin_counts(ss, refs, begin, end, first, box_step, b);
+    if (ss->all_triangles)
+        spatial_bin_triangles(ss, refs, begin, end, 1, first, box_step, b);
     else
         isect__spatial_bin(ss, refs, begin, end, 1, b);
 }
@@ -296,7 +274,7 @@ void isect__spatial_bin(const isect_spatial_setup *ss, const isect_prim_ref *ref
                         size_t step, isect_spatial_bins *b)
 {
     if (ss->all_triangles) {
-        spatial_bin_triangles(ss, refs, begin, end, step, b);
+        spatial_bin_triangles(ss, refs, begin, end, step, begin, step, b); /* every box */
         return;
     }
     for (size_t i = begin; i < end; i += step) {
