@@ -41,6 +41,36 @@ static inline bool isect__box_inside(const float ilo[3], const float ihi[3], con
 static inline float isect__minf(float a, float b) { return a < b ? a : b; }
 static inline float isect__maxf(float a, float b) { return a > b ? a : b; }
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+
+/*
+ * The float filter for a nonzero cross product (b - a) x (c - a): given,
+ * lane by lane, the two products p = fl(e_j f_k), q = fl(e_k f_j) of one
+ * component (e = fl(b - a), f = fl(c - a)), the lanes where that
+ * component is provably nonzero.  Each of the three roundings to x =
+ * fl(p - q) is a relative error of at most u = 2^-24 or, for a subnormal
+ * product, an absolute one of at most 2^-150 (a subnormal difference is
+ * exact), so if the exact component were 0, |x| <= (3u + O(u^2)) (|p| +
+ * |q|) + 2^-148.  A component with |x| > 4u (|p| + |q|) + 2^-140 (that
+ * bound computed in float, which can only round it down by a relative u)
+ * is therefore nonzero.  An overflow makes the bound inf or x NaN, and the
+ * lane is not cleared.  Triangles not cleared (nearly or exactly
+ * collinear) go to the exact test in double (triangles.c, zero_area).
+ * The commit (triangles.c) asks it a component a lane, the refit
+ * (refit.c) a triangle a lane; refit_avx2.c has its eight-lane twin.
+ */
+static inline __m128 isect__cross_component_nonzero_ps(__m128 p, __m128 q)
+{
+    const __m128 sign = _mm_set1_ps(-0.0f);
+    const __m128 x = _mm_andnot_ps(sign, _mm_sub_ps(p, q));
+    const __m128 bound = _mm_add_ps(
+        _mm_mul_ps(_mm_set1_ps(0x1p-22f), _mm_add_ps(_mm_andnot_ps(sign, p), _mm_andnot_ps(sign, q))),
+        _mm_set1_ps(0x1p-140f));
+    return _mm_cmpgt_ps(x, bound);
+}
+#endif
+
 /* The largest float not above x and the smallest not below it (x a double,
  * not NaN; beyond the float range the infinity or +-FLT_MAX), as
  * nextafterf after the conversion would give them, without its library

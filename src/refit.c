@@ -128,22 +128,11 @@ static inline float hmax(__m128 x)
     return _mm_cvtss_f32(_mm_max_ss(x, _mm_shuffle_ps(x, x, 1)));
 }
 
-/*
- * Lanes whose cross product (b - a) x (c - a) is provably nonzero, in
- * float: with e = fl(b - a), f = fl(c - a), p = fl(e_j f_k), q = fl(e_k f_j)
- * and x = fl(p - q), each rounding is a relative error of at most u = 2^-24
- * or, for a subnormal product, an absolute one of at most 2^-150 (a
- * subnormal difference is exact), so if the exact component were 0,
- * |x| <= (3u + O(u^2)) (|p| + |q|) + 2^-148.  A component with
- * |x| > 4u (|p| + |q|) + 2^-140 (that bound computed in float, which can
- * only round it down by a relative u) is therefore nonzero.  An overflow
- * makes the bound inf or x NaN, and the lane is not cleared.  Lanes not
- * cleared (nearly or exactly collinear) go to the exact test in double
- * (triangles.c, zero_area).
- */
+/* Lanes whose cross product (b - a) x (c - a) is provably nonzero, in
+ * float (isect__cross_component_nonzero_ps, internal.h, a component at a
+ * time); lanes not cleared go to the exact test. */
 static inline int area_nonzero_ps(const __m128 a[3], const __m128 b[3], const __m128 c[3])
 {
-    const __m128 sign = _mm_set1_ps(-0.0f), k = _mm_set1_ps(0x1p-22f), tiny = _mm_set1_ps(0x1p-140f);
     __m128 e[3], f[3];
     for (int i = 0; i < 3; i++) {
         e[i] = _mm_sub_ps(b[i], a[i]);
@@ -152,10 +141,7 @@ static inline int area_nonzero_ps(const __m128 a[3], const __m128 b[3], const __
     __m128 nz = _mm_setzero_ps();
     for (int i = 0; i < 3; i++) {
         const int j = (i + 1) % 3, l = (i + 2) % 3;
-        const __m128 p = _mm_mul_ps(e[j], f[l]), q = _mm_mul_ps(e[l], f[j]);
-        const __m128 x = _mm_andnot_ps(sign, _mm_sub_ps(p, q));
-        const __m128 bound = _mm_add_ps(_mm_mul_ps(k, _mm_add_ps(_mm_andnot_ps(sign, p), _mm_andnot_ps(sign, q))), tiny);
-        nz = _mm_or_ps(nz, _mm_cmpgt_ps(x, bound));
+        nz = _mm_or_ps(nz, isect__cross_component_nonzero_ps(_mm_mul_ps(e[j], f[l]), _mm_mul_ps(e[l], f[j])));
     }
     return _mm_movemask_ps(nz);
 }

@@ -35,7 +35,8 @@ static inline float hmax8(__m256 x)
     return _mm_cvtss_f32(_mm_max_ss(y, _mm_shuffle_ps(y, y, 1)));
 }
 
-/* refit.c's area_nonzero_ps (the bound is derived there), eight lanes */
+/* refit.c's area_nonzero_ps, eight lanes (the bound of
+ * isect__cross_component_nonzero_ps, internal.h, where it is derived) */
 static inline int area_nonzero8(const __m256 a[3], const __m256 b[3], const __m256 c[3])
 {
     const __m256 sign = _mm256_set1_ps(-0.0f), k = _mm256_set1_ps(0x1p-22f), tiny = _mm256_set1_ps(0x1p-140f);

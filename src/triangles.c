@@ -246,27 +246,20 @@ static inline bool same_corner(__m128 x, __m128 y)
 }
 
 /* Whether the cross product (b - a) x (c - a) of three finite corners
- * (lane 3 zero) is provably nonzero in float, a component a lane: the
- * bound of refit.c's area_nonzero_ps (three roundings, each a relative
- * 2^-24 or, subnormal, an absolute 2^-150, so an exact zero component has
- * |x| <= 3u (|p| + |q|) + 2^-148; |x| > 4u (|p| + |q|) + 2^-140 is not
- * one).  False sends the triangle to the exact test (zero_area): on
- * Crytek Sponza's commit that test, in double with three fmax calls, was
- * most of a triangle's reference. */
+ * (lane 3 zero) is provably nonzero in float, a component a lane
+ * (isect__cross_component_nonzero_ps, internal.h).  False sends the
+ * triangle to the exact test (zero_area): on Crytek Sponza's commit that
+ * test, in double with three fmax calls, was most of a triangle's
+ * reference. */
 static inline bool area_clearly_nonzero(__m128 a, __m128 b, __m128 c)
 {
-    const __m128 sign = _mm_set1_ps(-0.0f);
     const __m128 e = _mm_sub_ps(b, a), f = _mm_sub_ps(c, a);
 #define YZX(x) _mm_shuffle_ps(x, x, _MM_SHUFFLE(3, 0, 2, 1))
 #define ZXY(x) _mm_shuffle_ps(x, x, _MM_SHUFFLE(3, 1, 0, 2))
     const __m128 p = _mm_mul_ps(YZX(e), ZXY(f)), q = _mm_mul_ps(ZXY(e), YZX(f));
 #undef YZX
 #undef ZXY
-    const __m128 x = _mm_andnot_ps(sign, _mm_sub_ps(p, q));
-    const __m128 bound = _mm_add_ps(
-        _mm_mul_ps(_mm_set1_ps(0x1p-22f), _mm_add_ps(_mm_andnot_ps(sign, p), _mm_andnot_ps(sign, q))),
-        _mm_set1_ps(0x1p-140f));
-    return (_mm_movemask_ps(_mm_cmpgt_ps(x, bound)) & 7) != 0;
+    return (_mm_movemask_ps(isect__cross_component_nonzero_ps(p, q)) & 7) != 0;
 }
 
 static inline bool triangle_ref(const isect_geometry *g, size_t i, bool pad, isect_prim_ref *r, box_acc *acc)
