@@ -12,6 +12,7 @@
 #define _POSIX_C_SOURCE 200809L /* setenv */
 #include "isect.h"
 #include "testutil.h"
+#include "frame_scene.h"
 #include "bvh.h"
 #include "wide.h"
 
@@ -20,59 +21,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* A jittered grid of triangles, a few long diagonal strips across it
- * (which spatial splits cut), and a row of spheres, all shared. */
-typedef struct frame_scene {
-    float *v;
-    size_t nv;
-    uint32_t *idx;
-    size_t nt;
-    float sp[4 * 16];
-    int n;
-} frame_scene;
-
+/* the diagonal strips of every scene here (frame_scene.h) */
 #define STRIPS 12
-
-static void make_scene(frame_scene *f, int n, tu_rng *rng)
-{
-    f->n = n;
-    const size_t grid_v = (size_t)(n + 1) * (size_t)(n + 1);
-    f->nv = grid_v + 3 * STRIPS;
-    f->nt = 2 * (size_t)n * (size_t)n + STRIPS;
-    f->v = malloc(f->nv * 3 * sizeof *f->v);
-    f->idx = malloc(f->nt * 3 * sizeof *f->idx);
-    CHECK(f->v && f->idx);
-    for (int y = 0; y <= n; y++)
-        for (int x = 0; x <= n; x++) {
-            float *p = &f->v[3 * ((size_t)y * (n + 1) + x)];
-            p[0] = (float)x + tu_range(rng, -0.3f, 0.3f);
-            p[1] = (float)y + tu_range(rng, -0.3f, 0.3f);
-            p[2] = tu_range(rng, -2.0f, 2.0f);
-        }
-    size_t t = 0;
-    for (int y = 0; y < n; y++)
-        for (int x = 0; x < n; x++) {
-            const uint32_t a = (uint32_t)(y * (n + 1) + x), b = a + 1, c = a + (uint32_t)(n + 1), d = c + 1;
-            const uint32_t q[6] = {a, b, d, a, d, c};
-            memcpy(&f->idx[3 * t], q, sizeof q);
-            t += 2;
-        }
-    for (int i = 0; i < STRIPS; i++) {
-        float *p = &f->v[3 * (grid_v + 3 * (size_t)i)];
-        const float o = (float)n * (float)i / STRIPS;
-        const float q[9] = {0, o, 3, (float)n, o + 0.5f * (float)n, 3.5f, (float)n, o + 0.5f * (float)n + 0.3f, 3.2f};
-        memcpy(p, q, sizeof q);
-        const uint32_t base = (uint32_t)(grid_v + 3 * (size_t)i);
-        const uint32_t tri[3] = {base, base + 1, base + 2};
-        memcpy(&f->idx[3 * t++], tri, sizeof tri);
-    }
-    for (int i = 0; i < 16; i++) {
-        f->sp[4 * i + 0] = tu_range(rng, 0, (float)n);
-        f->sp[4 * i + 1] = tu_range(rng, 0, (float)n);
-        f->sp[4 * i + 2] = tu_range(rng, -3, 3);
-        f->sp[4 * i + 3] = tu_range(rng, 0.2f, 1.5f);
-    }
-}
 
 /* a frame's small motion: every vertex and sphere moves */
 static void move(frame_scene *f, int frame)
@@ -89,7 +39,7 @@ static void move(frame_scene *f, int frame)
  * lands somewhere else, far from where the tree put it) */
 static void scramble(frame_scene *f, tu_rng *rng)
 {
-    const size_t grid_v = f->nv - 3 * STRIPS;
+    const size_t grid_v = f->nv - 3 * (size_t)f->strips;
     for (size_t i = grid_v - 1; i > 0; i--) {
         const size_t j = (size_t)tu_range(rng, 0, (float)(i + 1)) % (i + 1);
         for (int a = 0; a < 3; a++) {
@@ -103,16 +53,8 @@ static void scramble(frame_scene *f, tu_rng *rng)
 /* the grid flattened onto z = 0 (boxes flat in z) */
 static void flatten(frame_scene *f)
 {
-    for (size_t i = 0; i < f->nv - 3 * STRIPS; i++)
+    for (size_t i = 0; i < f->nv - 3 * (size_t)f->strips; i++)
         f->v[3 * i + 2] = 0.0f;
-}
-
-static isect_status add_all(isect_scene *s, frame_scene *f, unsigned flags)
-{
-    isect_status st = isect_scene_add_triangles(s, f->v, f->nv, 0, f->idx, f->nt, flags, NULL);
-    if (st == ISECT_OK)
-        st = isect_scene_add_spheres(s, f->sp, 16, 0, flags, NULL);
-    return st;
 }
 
 /* A scene on f's shared buffers (made through al, when not NULL), committed
@@ -121,68 +63,9 @@ static isect_scene *shared_scene(frame_scene *f, const isect_allocator *al, cons
 {
     isect_scene *s;
     CHECK_OK(al ? isect_scene_create_with_allocator(al, &s) : isect_scene_create(&s));
-    CHECK_OK(add_all(s, f, ISECT_BUFFER_SHARED));
+    CHECK_OK(frame_scene_add(s, f, ISECT_BUFFER_SHARED));
     CHECK_OK(isect_scene_commit(s, o));
     return s;
-}
-
-/* The scene's answers against the scan of copies of the current data: hits
- * bit for bit, occlusion equal, and the same bounds statistics.  Returns
- * the rays that differ. */
-static long compare_with_scan(const isect_scene *s, frame_scene *f, tu_rng *rng, long rays)
-{
-    const int n = f->n;
-    isect_scene *scan;
-    CHECK_OK(isect_scene_create(&scan));
-    CHECK_OK(add_all(scan, f, ISECT_BUFFER_COPY));
-    isect_build_options o;
-    isect_build_options_init(&o);
-    o.accel = ISECT_ACCEL_SCAN;
-    CHECK_OK(isect_scene_commit(scan, &o));
-    isect_scene_stats a_st, b_st;
-    CHECK_OK(isect_scene_get_stats(s, &a_st));
-    CHECK_OK(isect_scene_get_stats(scan, &b_st));
-    CHECK(memcmp(a_st.bounds_lower, b_st.bounds_lower, sizeof a_st.bounds_lower) == 0);
-    CHECK(memcmp(a_st.bounds_upper, b_st.bounds_upper, sizeof a_st.bounds_upper) == 0);
-    CHECK(a_st.invalid_primitive_count == b_st.invalid_primitive_count);
-    long differ = 0;
-    for (long i = 0; i < rays; i++) {
-        isect_ray r;
-        r.org[0] = tu_range(rng, -1, (float)n + 1);
-        r.org[1] = tu_range(rng, -1, (float)n + 1);
-        r.org[2] = i % 2 ? 6.0f : tu_range(rng, -4, 4);
-        if (i % 2) {
-            r.dir[0] = tu_range(rng, -0.2f, 0.2f);
-            r.dir[1] = tu_range(rng, -0.2f, 0.2f);
-            r.dir[2] = -1.0f;
-        } else {
-            tu_unit_vector(rng, r.dir);
-        }
-        r.tmin = 0.0f;
-        r.tmax = i % 5 == 0 ? tu_range(rng, 0, 8) : INFINITY;
-        if (i % 3 == 2) {
-            /* grazing the plane z = 0 from a hair above or below it (flat()
-             * puts the grid there): the watertight test's hit may lie a few
-             * ulps outside a triangle's exact box, which the padded boxes
-             * must still hold (triangles.c) */
-            r.org[2] = (float)((int)(i % 7) - 3) * 0x1p-22f;
-            /* half of them so nearly parallel that the SIMD kernels take
-             * their exact box test (|1/d| >= 1e18), whose relative margins
-             * do not cover the hair: only the padding does */
-            r.dir[2] = i % 2 ? tu_range(rng, -1e-3f, 1e-3f) : (i % 4 ? 1e-20f : -1e-20f);
-            r.tmin = i % 4 ? 0.0f : -1.0f;
-        }
-        isect_hit a, b;
-        bool oa = false, ob = false;
-        CHECK_OK(isect_intersect1(s, &r, &a));
-        CHECK_OK(isect_intersect1(scan, &r, &b));
-        CHECK_OK(isect_occluded1(s, &r, &oa));
-        CHECK_OK(isect_occluded1(scan, &r, &ob));
-        if (memcmp(&a, &b, sizeof a) != 0 || oa != ob)
-            differ++;
-    }
-    isect_scene_release(scan);
-    return differ;
 }
 
 static void check_valid(const isect_scene *s, const char *what)
@@ -232,7 +115,7 @@ static void test_frames(void)
             tu_rng rng;
             tu_seed(&rng, 11, (uint64_t)(10 * v + q));
             frame_scene f;
-            make_scene(&f, 30, &rng);
+            frame_scene_make(&f, 30, STRIPS, &rng);
             counting x = {0, false};
             const isect_allocator al = {counting_alloc, counting_release, &x};
             isect_build_options o;
@@ -275,7 +158,7 @@ static void test_frames(void)
                           "%s: the structure changed", what);
                 CHECK_MSG(binary || (split ? moves_bytes > 0 : moves_bytes == 0), "%s: %zu bytes of displacement boxes",
                           what, moves_bytes);
-                const long d = compare_with_scan(s, &f, &rng, rays);
+                const long d = frame_scene_compare(s, &f, &rng, rays);
                 CHECK_MSG(d == 0, "%s: %ld of %ld rays differ from the scan", what, d, rays);
                 /* the scramble leaves the tree grouped for nothing: its
                  * SAH cost grows many times (a rebuild's is 1) */
@@ -300,7 +183,7 @@ static void test_validity_changes(void)
     tu_rng rng;
     tu_seed(&rng, 12, 1);
     frame_scene f;
-    make_scene(&f, 16, &rng);
+    frame_scene_make(&f, 16, STRIPS, &rng);
     isect_scene *s = shared_scene(&f, NULL, NULL);
     const long rays = (long)tu_scaled(1500);
     float keep[3], keep_sp = f.sp[4 * 3 + 3];
@@ -311,7 +194,7 @@ static void test_validity_changes(void)
     isect_scene_stats st;
     CHECK_OK(isect_scene_get_stats(s, &st));
     CHECK(st.invalid_primitive_count == 2);
-    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, rays) == 0);
     check_valid(s, "a degenerate triangle");
     /* valid again */
     memcpy(&f.v[3 * 20], keep, sizeof keep);
@@ -319,20 +202,20 @@ static void test_validity_changes(void)
     CHECK_OK(isect_scene_refit(s));
     CHECK_OK(isect_scene_get_stats(s, &st));
     CHECK(st.invalid_primitive_count == 0);
-    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, rays) == 0);
     /* a NaN vertex, a sphere of radius 0 */
     f.v[3 * 7 + 1] = NAN;
     f.sp[4 * 3 + 3] = 0.0f;
     CHECK_OK(isect_scene_refit(s));
     CHECK_OK(isect_scene_get_stats(s, &st));
     CHECK(st.invalid_primitive_count > 1);
-    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, rays) == 0);
     f.v[3 * 7 + 1] = 7.0f;
     f.sp[4 * 3 + 3] = keep_sp;
     CHECK_OK(isect_scene_refit(s));
     CHECK_OK(isect_scene_get_stats(s, &st));
     CHECK(st.invalid_primitive_count == 0);
-    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, rays) == 0);
     check_valid(s, "valid again");
     /* triangle 0 (vertices 0, 1, 18) with three distinct collinear corners
      * (invalid: the refit's area filter must not clear it), then nearly
@@ -347,19 +230,19 @@ static void test_validity_changes(void)
     CHECK_OK(isect_scene_refit(s));
     CHECK_OK(isect_scene_get_stats(s, &st));
     CHECK(st.invalid_primitive_count == 1);
-    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, rays) == 0);
     for (int e = 10; e <= 22; e += 12) {
         f.v[3 * 18 + 2] = 1.5f + ldexpf(1.0f, -e);
         CHECK_OK(isect_scene_refit(s));
         CHECK_OK(isect_scene_get_stats(s, &st));
         CHECK(st.invalid_primitive_count == 0);
-        CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+        CHECK(frame_scene_compare(s, &f, &rng, rays) == 0);
         check_valid(s, "nearly collinear");
     }
     for (int k = 0; k < 3; k++)
         memcpy(&f.v[3 * tv[k]], keep3[k], sizeof keep3[k]);
     CHECK_OK(isect_scene_refit(s));
-    CHECK(compare_with_scan(s, &f, &rng, rays) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, rays) == 0);
     isect_scene_release(s);
     free(f.v);
     free(f.idx);
@@ -438,13 +321,13 @@ static void test_states(void)
     tu_rng rng;
     tu_seed(&rng, 13, 1);
     frame_scene f;
-    make_scene(&f, 8, &rng);
+    frame_scene_make(&f, 8, STRIPS, &rng);
     CHECK_STATUS(isect_scene_refit(NULL), ISECT_ERROR_INVALID_ARGUMENT);
     isect_scene *s;
     CHECK_OK(isect_scene_create(&s));
     CHECK_STATUS(isect_scene_refit(s), ISECT_ERROR_INVALID_OPERATION);
     CHECK(strstr(isect_last_error(), "not committed") != NULL);
-    CHECK_OK(add_all(s, &f, ISECT_BUFFER_SHARED));
+    CHECK_OK(frame_scene_add(s, &f, ISECT_BUFFER_SHARED));
     CHECK_OK(isect_scene_commit(s, NULL));
     /* a bad shared index: uncommitted, then commits once it is mended */
     const uint32_t keep = f.idx[5];
@@ -459,7 +342,7 @@ static void test_states(void)
     CHECK_OK(isect_scene_commit(s, NULL));
     move(&f, 2);
     CHECK_OK(isect_scene_refit(s));
-    CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, 500) == 0);
     isect_scene_release(s);
     /* the scan: a refit is its rebuild */
     isect_build_options o;
@@ -471,7 +354,7 @@ static void test_states(void)
     isect_scene_stats st;
     CHECK_OK(isect_scene_get_stats(s, &st));
     CHECK(st.accel == ISECT_ACCEL_SCAN);
-    CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, 500) == 0);
     isect_scene_release(s);
     /* a scene whose root is a leaf: two triangles and a sphere, moved */
     {
@@ -513,7 +396,7 @@ static void test_out_of_memory(void)
     tu_rng rng;
     tu_seed(&rng, 14, 1);
     frame_scene f;
-    make_scene(&f, 20, &rng);
+    frame_scene_make(&f, 20, STRIPS, &rng);
     counting x = {0, false};
     const isect_allocator al = {counting_alloc, counting_release, &x};
     isect_build_options o;
@@ -530,7 +413,7 @@ static void test_out_of_memory(void)
     CHECK_OK(isect_scene_refit(s));
     x.fail = false;
     check_valid(s, "a refit without memory");
-    CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, 500) == 0);
     f.v[3 * 5] = NAN; /* a rebuild, which cannot allocate */
     x.fail = true;
     CHECK_STATUS(isect_scene_refit(s), ISECT_ERROR_OUT_OF_MEMORY);
@@ -539,7 +422,7 @@ static void test_out_of_memory(void)
     isect_hit h;
     CHECK_STATUS(isect_intersect1(s, &r, &h), ISECT_ERROR_INVALID_OPERATION);
     CHECK_OK(isect_scene_commit(s, &o));
-    CHECK(compare_with_scan(s, &f, &rng, 500) == 0);
+    CHECK(frame_scene_compare(s, &f, &rng, 500) == 0);
     isect_scene_release(s);
     free(f.v);
     free(f.idx);
