@@ -1205,8 +1205,11 @@ static void small_build(const build_ctx *ctx, job *t, binset *bins, isect_bvh_no
         v4_store(c, st.c[i]);
         for (int a = 0; a < 3; a++)
             st.cen[a][i] = c[a];
-        mem[i] = (uint8_t)i;
     }
+    /* the whole array, n or not: with the bound n, gcc's loop copies made
+     * -Wstringop-overflow warn about mem[16] in a build without SSE2 */
+    for (size_t i = 0; i < SMALL_EXACT; i++)
+        mem[i] = (uint8_t)i;
     for (int a = 0; a < 3; a++) {
         for (size_t i = n; i < SMALL_EXACT; i++)
             st.cen[a][i] = INFINITY; /* padding for small_sort (the centroids are finite) */
