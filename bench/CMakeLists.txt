@@ -25,8 +25,10 @@ target_compile_options(width_compare PRIVATE -mavx2)
 add_executable(memops_probe ${CMAKE_CURRENT_SOURCE_DIR}/memops_probe.c)
 set_target_properties(memops_probe PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 # tree_hash: a hash of the committed wide tree per quality and thread count
-# (builder changes that must keep the trees are checked with it).
+# (builder changes that must keep the trees are checked with it; --builtin:
+# the tool's built-in scene).
 isect_mesh_tool(tree_hash)
+target_sources(tree_hash PRIVATE ${PROJECT_SOURCE_DIR}/tools/default_scene.c)
 # rebuild_times: per-frame rebuilds of a moving mesh (a new scene each frame
 # or isect_scene_rebuild), and Embree's rtcCommitScene after a buffer update
 # when Embree 3 is found.

@@ -6,17 +6,23 @@
  * and after: equal lines, the same trees bit for bit; the lines of 1 and 2
  * threads must always agree (the tree never depends on the thread count).
  *
- *   tree_hash MESH [MESH ...]
+ *   tree_hash MESH|--builtin [...]
  *
  * One line per mesh, quality (default, high, fast) and thread count (1, 2):
- * the wide node and block counts and the hash.
+ * the wide node and block counts and the hash.  --builtin is the isect
+ * tool's built-in scene as one triangle mesh (default_scene_mesh), for
+ * checks that have no mesh files: CI compares its lines between the
+ * SSE2 build and the portable one (-U__SSE2__), whose builders must make
+ * the same trees.
  */
 #define _POSIX_C_SOURCE 200809L
+#include "default_scene.h"
 #include "internal.h"
 #include "mesh.h"
 #include "wide.h"
 
 #include <stdio.h>
+#include <string.h>
 
 static uint64_t fnv1a(uint64_t h, const void *p, size_t n)
 {
@@ -31,7 +37,7 @@ static uint64_t fnv1a(uint64_t h, const void *p, size_t n)
 int main(int argc, char **argv)
 {
     if (argc < 2) {
-        fprintf(stderr, "usage: tree_hash MESH [MESH ...]\n");
+        fprintf(stderr, "usage: tree_hash MESH|--builtin [...]\n");
         return 2;
     }
     static const struct {
@@ -41,7 +47,12 @@ int main(int argc, char **argv)
     for (int i = 1; i < argc; i++) {
         tool_mesh mesh;
         char err[512];
-        if (!mesh_load(argv[i], &mesh, err, sizeof err)) {
+        if (strcmp(argv[i], "--builtin") == 0) {
+            if (!default_scene_mesh(&mesh)) {
+                fprintf(stderr, "tree_hash: out of memory for the built-in scene\n");
+                return 1;
+            }
+        } else if (!mesh_load(argv[i], &mesh, err, sizeof err)) {
             fprintf(stderr, "tree_hash: %s\n", err);
             return 1;
         }
